@@ -1,0 +1,20 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>drone_bridge</name>
+  <version>0.1.0</version>
+  <description>Plans to MAVLink missions over the mission protocol, vehicle telemetry to ROS, and a MAVLink 2 SITL quadrotor.</description>
+  <maintainer email="dev@drone-ltl.invalid">drone-ltl developers</maintainer>
+  <license>Apache-2.0</license>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>osm_map_server</exec_depend>
+  <exec_depend>python3-pymavlink</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

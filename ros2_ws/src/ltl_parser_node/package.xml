@@ -1,0 +1,19 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>ltl_parser_node</name>
+  <version>0.1.0</version>
+  <description>Weakly supervised semantic parser from English instructions to LTL, with training, evaluation and the no-LTL baseline.</description>
+  <maintainer email="dev@drone-ltl.invalid">drone-ltl developers</maintainer>
+  <license>Apache-2.0</license>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>ltl_planner_node</exec_depend>
+  <exec_depend>osm_map_server</exec_depend>
+  <exec_depend>python3-torch</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,20 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>ltl_planner_node</name>
+  <version>0.1.0</version>
+  <description>The LTL formula language (postfix/infix, progression, finite-trace semantics, decoding grammar) and product-graph planning.</description>
+  <maintainer email="dev@drone-ltl.invalid">drone-ltl developers</maintainer>
+  <license>Apache-2.0</license>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>std_msgs</exec_depend>
+  <exec_depend>nav_msgs</exec_depend>
+  <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>sensor_msgs</exec_depend>
+  <exec_depend>osm_map_server</exec_depend>
+  <exec_depend>python3-networkx</exec_depend>
+  <test_depend>python3-pytest</test_depend>
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,1 @@
+"""OpenStreetMap environments: landmarks, Voronoi cell graph, geodesy, trajectory simulation, map rendering."""
