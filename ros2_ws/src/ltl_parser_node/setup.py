@@ -18,9 +18,9 @@ setup(
     entry_points={
         'console_scripts': [
             'parser = ltl_parser_node.node:main',
-            'ltl-parse = ltl_parser_node.cli:parse_main',
-            'ltl-train = ltl_parser_node.cli:train_main',
-            'ltl-eval = ltl_parser_node.cli:eval_main',
+            'ltl-parse = ltl_parser_node.cli:main',
+            'ltl-train = ltl_parser_node.train:main',
+            'ltl-eval = ltl_parser_node.evaluate:main',
         ],
     },
 )
