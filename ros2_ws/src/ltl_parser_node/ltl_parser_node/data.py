@@ -17,6 +17,10 @@ log = logging.getLogger(__name__)
 TSV_COLUMNS = ("map_name", "utterance", "trajectory", "path_names", "path_idxs")
 """Header of train.tsv. ``path_names`` holds the landmark ids, ``path_idxs`` the picture name."""
 
+DEV_FRACTION = 0.2
+DEV_SEED = 0
+"""The fixed development split every trainer and ``ltl-eval --split dev`` use."""
+
 _REPORTED_PROBLEMS = 5
 
 
@@ -172,8 +176,8 @@ def load_city_dir(directory: Path) -> CityData:
     return load_city(directory / "landmarks.json", directory / "train.tsv")
 
 
-def split_by_trajectory(examples: list[Example], dev_fraction: float = 0.2,
-                        seed: int = 0) -> tuple[list[Example], list[Example]]:
+def split_by_trajectory(examples: list[Example], dev_fraction: float = DEV_FRACTION,
+                        seed: int = DEV_SEED) -> tuple[list[Example], list[Example]]:
     """Split into (train, dev) by trajectory (path_key), never by row; deterministic in seed.
 
     The dev part gets round(dev_fraction * #trajectories) trajectories (at least one when the
