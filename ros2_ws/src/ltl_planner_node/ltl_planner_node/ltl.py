@@ -269,11 +269,12 @@ def accepts(f: Formula, trace: Sequence[Iterable[str]]) -> bool:
     if not trace:
         raise ValueError("a trace has at least one state")
     g = _simplify(f)
+    relevant = propositions(g)  # progression never adds propositions, so one set serves all
     for state in trace[:-1]:
-        g = progress(g, state)
+        g = _progress(g, relevant.intersection(state))
         if g == FALSE:
             return False
-    return holds_at_end(g, trace[-1])
+    return _last(g, relevant.intersection(trace[-1]))
 
 
 # --------------------------------------------------------------------------- decoding grammar
