@@ -1,0 +1,252 @@
+"""The parser's ROS interface: topic names, the /ltl/result JSON, and the instruction handling
+that the node and the command line share (envelope, input checks, landmark mentions, parse).
+
+An instruction is plain text or JSON ``{"id": "...", "text": "..."}``. Every instruction gets one
+result with its id: a parse, or an ``error`` saying what was wrong. Nothing here raises for bad
+input; the checks turn into error results so a node never dies of what it was sent.
+"""
+from __future__ import annotations
+
+import inspect
+import json
+import unicodedata
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable, Mapping, Protocol, Sequence
+
+from ltl_parser_node.text import LandmarkMatcher, words
+from ltl_planner_node import ltl
+from osm_map_server.interfaces import check_keys
+
+INSTRUCTION_TOPIC = "/instruction"
+TASK_TOPIC = "/ltl/task"
+RESULT_TOPIC = "/ltl/result"
+
+MAX_INSTRUCTION_CHARS = 1000
+DEFAULT_BEAM = 20
+
+_OPTIONAL_STR = (str, type(None))
+_OPTIONAL_NUMBER = (float, int, type(None))
+RESULT_KEYS: dict[str, type | tuple[type, ...]] = {
+    "id": str, "instruction": str, "postfix": _OPTIONAL_STR, "infix": _OPTIONAL_STR,
+    "score": _OPTIONAL_NUMBER, "nbest": list, "landmarks": list, "readback": _OPTIONAL_STR,
+    "error": _OPTIONAL_STR,
+}
+"""Keys of /ltl/result: a parse has error None; an error result has postfix, infix, score and
+readback None and empty nbest and landmarks."""
+CANDIDATE_KEYS: dict[str, type | tuple[type, ...]] = {"postfix": str, "score": (float, int)}
+
+
+class InstructionError(ValueError):
+    """An instruction that cannot be parsed; the message says why, for the error result."""
+
+
+class Parser(Protocol):
+    """What the service needs of a parser: ``SemanticParser`` and the baseline both fit."""
+
+    def parse(self, text: str) -> Sequence:
+        """Candidates (with ``postfix`` and ``score``), best first; may take ``beam=``."""
+
+
+# --------------------------------------------------------------------------- the result JSON
+
+def parse_result(instruction_id: str, instruction: str, candidates: Sequence,
+                 names: Mapping[str, str]) -> dict:
+    """The result for a parse: the best candidate's forms, read-back and grounded landmarks."""
+    best = ltl.parse_postfix(candidates[0].postfix)
+    grounded = sorted(ltl.propositions(best))
+    return {
+        "id": instruction_id, "instruction": instruction, "postfix": candidates[0].postfix,
+        "infix": ltl.to_infix(best), "score": float(candidates[0].score),
+        "nbest": [{"postfix": c.postfix, "score": float(c.score)} for c in candidates],
+        "landmarks": [names.get(p, p) for p in grounded],
+        "readback": ltl.describe(best, names), "error": None,
+    }
+
+
+def error_result(instruction_id: str, instruction: str, message: str) -> dict:
+    """The result for an instruction that could not be parsed."""
+    return {"id": instruction_id, "instruction": instruction, "postfix": None, "infix": None,
+            "score": None, "nbest": [], "landmarks": [], "readback": None, "error": message}
+
+
+def result_to_json(result: dict) -> str:
+    """Serialise a result after checking it, so that no malformed result is ever published."""
+    return json.dumps(check_result(result), ensure_ascii=False)
+
+
+def result_from_json(text: str) -> dict:
+    """Read and check a /ltl/result message (raises ValueError with a clear message)."""
+    try:
+        payload = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"/ltl/result is not JSON: {exc}") from exc
+    return check_result(payload)
+
+
+def check_result(payload: object) -> dict:
+    """Check keys, types and the parse/error consistency of a result."""
+    if not isinstance(payload, dict):
+        raise ValueError(f"/ltl/result must be a JSON object, got {type(payload).__name__}")
+    check_keys(payload, RESULT_KEYS, "/ltl/result")
+    for i, candidate in enumerate(payload["nbest"]):
+        if not isinstance(candidate, dict):
+            raise ValueError(f"/ltl/result nbest[{i}] must be an object")
+        check_keys(candidate, CANDIDATE_KEYS, f"/ltl/result nbest[{i}]")
+    if not all(isinstance(name, str) for name in payload["landmarks"]):
+        raise ValueError("/ltl/result landmarks must be a list of names")
+    if (payload["error"] is None) == (payload["postfix"] is None):
+        raise ValueError("/ltl/result has exactly one of postfix and error")
+    return payload
+
+
+# --------------------------------------------------------------------------- instruction input
+
+@dataclass(frozen=True)
+class Instruction:
+    id: str
+    text: str
+
+
+def read_instruction(raw: str, default_id: str) -> Instruction:
+    """Unpack plain text or ``{"id", "text"}`` JSON; an object without a string text is an
+    InstructionError. The text itself is checked by ``check_text``."""
+    try:
+        payload = json.loads(raw)
+    except (json.JSONDecodeError, RecursionError):
+        return Instruction(default_id, raw)
+    if not isinstance(payload, dict):
+        return Instruction(default_id, raw)  # a bare JSON string or number is text too
+    instruction_id = payload.get("id", default_id)
+    if not isinstance(instruction_id, (str, int)) or isinstance(instruction_id, bool):
+        raise InstructionError('instruction JSON "id" must be a string')
+    text = payload.get("text")
+    if not isinstance(text, str):
+        raise InstructionError('instruction JSON needs a string "text" (got keys '
+                               f'{sorted(payload)})')
+    return Instruction(str(instruction_id), text)
+
+
+def envelope_id(raw: str, default_id: str) -> str:
+    """The id a raw instruction asked for, even when the rest of it is unusable."""
+    try:
+        payload = json.loads(raw)
+    except (json.JSONDecodeError, RecursionError):
+        return default_id
+    candidate = payload.get("id") if isinstance(payload, dict) else None
+    return str(candidate) if isinstance(candidate, (str, int)) and not isinstance(
+        candidate, bool) else default_id
+
+
+def check_text(text: str) -> str:
+    """The stripped text, or InstructionError: empty, too long, or holding control characters."""
+    stripped = text.strip()
+    if not stripped:
+        raise InstructionError("empty instruction: say where to fly, e.g. 'go to <landmark>'")
+    if len(text) > MAX_INSTRUCTION_CHARS:
+        raise InstructionError(f"instruction too long: {len(text)} characters "
+                               f"(at most {MAX_INSTRUCTION_CHARS})")
+    bad = sorted({f"U+{ord(ch):04X}" for ch in stripped
+                  if unicodedata.category(ch) in ("Cc", "Cf", "Cs", "Co", "Cn")})
+    if bad:
+        raise InstructionError(f"instruction contains control characters ({', '.join(bad)})")
+    return stripped
+
+
+# --------------------------------------------------------------------------- landmark mentions
+
+def landmark_matcher(environment=None, propositions: Iterable[str] = ()) -> LandmarkMatcher:
+    """The fuzzy finder of landmark mentions (any case, articles, small typos, partial names):
+    from an Environment's names and aliases, else from propositions spelled out as words."""
+    if environment is not None:
+        return LandmarkMatcher.from_landmarks((lm.proposition, (lm.name, *lm.aliases))
+                                              for lm in environment.landmarks)
+    return LandmarkMatcher({p: [p[len(ltl.PROPOSITION_PREFIX):].replace("_", " ")]
+                            for p in propositions if ltl.is_proposition(p)})
+
+
+def mentioned_landmarks(text: str, matcher: LandmarkMatcher) -> list[str]:
+    """Propositions of the landmarks the text names, in order of first mention."""
+    return list(dict.fromkeys(m.proposition for m in matcher.find(words(text))))
+
+
+# --------------------------------------------------------------------------- the shared service
+
+class InstructionService:
+    """Raw instruction -> result dict, for the node and the CLI alike.
+
+    Holds the parser, or the reason there is none (then every answer is that error), the
+    landmark matcher for the mention check, and the names for read-back and grounding.
+    """
+
+    def __init__(self, parser: Parser | None, matcher: LandmarkMatcher, names: Mapping[str, str],
+                 *, beam: int = DEFAULT_BEAM, load_error: str | None = None):
+        if parser is None and load_error is None:
+            raise ValueError("an InstructionService needs a parser or the reason it has none")
+        self.parser = parser
+        self.matcher = matcher
+        self.names = dict(names)
+        self.beam = beam
+        self.load_error = load_error
+        self._count = 0
+        takes_beam = parser is not None and "beam" in inspect.signature(parser.parse).parameters
+        self._parse_options = {"beam": beam} if takes_beam else {}
+
+    @classmethod
+    def unavailable(cls, reason: str) -> "InstructionService":
+        """A service that answers every instruction with ``reason`` (e.g. no environment)."""
+        return cls(None, LandmarkMatcher({}), {}, load_error=reason)
+
+    @classmethod
+    def load(cls, model_dir: Path, environment=None, *,
+             beam: int = DEFAULT_BEAM) -> "InstructionService":
+        """Load the model in ``model_dir``; a failure is kept as the error every answer gives.
+
+        ``environment`` (an osm_map_server Environment) supplies landmark names and aliases;
+        without it they are spelled out from the model's output propositions.
+        """
+        from ltl_parser_node.evaluate import load_any_parser
+        try:
+            parser = load_any_parser(Path(model_dir))
+        except Exception as exc:  # whatever stops a model loading is reported, never fatal
+            return cls.unavailable(f"model {model_dir} failed to load: {exc}")
+        if environment is not None:
+            return cls(parser, landmark_matcher(environment), environment.names, beam=beam)
+        return cls(parser, landmark_matcher(propositions=model_propositions(parser)), {},
+                   beam=beam)
+
+    def next_id(self) -> str:
+        self._count += 1
+        return f"instr-{self._count}"
+
+    def answer(self, raw: str) -> dict:
+        """One result for one raw instruction: a parse or an error, always with its id."""
+        default_id = self.next_id()
+        try:
+            instruction = read_instruction(raw, default_id)
+        except InstructionError as exc:
+            return error_result(envelope_id(raw, default_id), raw, str(exc))
+        try:
+            return self._parse(instruction)
+        except InstructionError as exc:
+            return error_result(instruction.id, instruction.text, str(exc))
+
+    def _parse(self, instruction: Instruction) -> dict:
+        text = check_text(instruction.text)
+        if self.parser is None:
+            raise InstructionError(self.load_error or "no model loaded")
+        if not mentioned_landmarks(text, self.matcher):
+            known = ", ".join(sorted(self.names.get(p, p) for p in self.matcher.propositions))
+            raise InstructionError(f"no known landmark mentioned (known landmarks: {known})")
+        try:
+            candidates = self.parser.parse(text, **self._parse_options)
+        except Exception as exc:  # a parser bug must cost one answer, not the node
+            raise InstructionError(f"the parser failed on this instruction: {exc!r}") from exc
+        if not candidates:
+            raise InstructionError("the parser found no formula for this instruction")
+        return parse_result(instruction.id, instruction.text, candidates, self.names)
+
+
+def model_propositions(parser: Parser) -> list[str]:
+    """The propositions a loaded parser can output (its output vocabulary's landmarks)."""
+    return sorted(p for p in getattr(parser, "propositions", ()) if ltl.is_proposition(p))

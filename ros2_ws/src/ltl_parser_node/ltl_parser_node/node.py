@@ -1,0 +1,84 @@
+"""The parser node: /instruction (English) -> /ltl/result (JSON) and /ltl/task (postfix LTL).
+
+Every instruction gets one /ltl/result with its id; a good parse is then followed by its postfix
+on /ltl/task. Bad input, an unknown environment or a model that will not load give error results,
+and the node keeps serving.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import rclpy
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from std_msgs.msg import String
+
+from ltl_parser_node.interfaces import (DEFAULT_BEAM, INSTRUCTION_TOPIC, RESULT_TOPIC, TASK_TOPIC,
+                                        InstructionService, result_to_json)
+
+MODELS_DIR = Path(__file__).resolve().parents[4] / "models"
+"""The repository's models/ folder: one trained parser per environment (models/<environment>)."""
+MAX_BEAM = 100
+QUEUE_DEPTH = 10
+
+
+def load_service(environment: str, model_dir: str, beam: int) -> InstructionService:
+    """The environment and its model; a failure of either becomes the answer to every request."""
+    from osm_map_server.environment import MapError, load_environment
+    try:
+        env = load_environment(environment)
+    except MapError as exc:
+        return InstructionService.unavailable(f"environment {environment!r} failed to load: {exc}")
+    directory = Path(model_dir) if model_dir else MODELS_DIR / env.name
+    return InstructionService.load(directory, env, beam=beam)
+
+
+class ParserNode(Node):
+    """Parses each /instruction with the model of its environment."""
+
+    def __init__(self) -> None:
+        super().__init__("ltl_parser")
+        environment = self.declare_parameter(
+            "environment", "helsinki", ParameterDescriptor(
+                description="Environment: a registry name (helsinki, boston, ...), an OSM file "
+                            "or a landmarks.json path; gives the landmark names and aliases",
+                read_only=True)).value
+        model_dir = self.declare_parameter(
+            "model_dir", "", ParameterDescriptor(
+                description="Model directory; empty means models/<environment> in the repository",
+                read_only=True)).value
+        beam = self.declare_parameter(
+            "beam_size", DEFAULT_BEAM, ParameterDescriptor(
+                description="Beam width of the type-constrained decoder (also the n-best size)",
+                integer_range=[IntegerRange(from_value=1, to_value=MAX_BEAM, step=1)],
+                read_only=True)).value
+        self.service = load_service(environment, model_dir, beam)
+        if self.service.load_error:
+            self.get_logger().error(f"{self.service.load_error}; every instruction will get "
+                                    "this error")
+        self.result_pub = self.create_publisher(String, RESULT_TOPIC, QUEUE_DEPTH)
+        self.task_pub = self.create_publisher(String, TASK_TOPIC, QUEUE_DEPTH)
+        self.create_subscription(String, INSTRUCTION_TOPIC, self.on_instruction, QUEUE_DEPTH)
+        self.get_logger().info(f"parser ready: environment {environment!r}, beam {beam}")
+
+    def on_instruction(self, msg: String) -> None:
+        result = self.service.answer(msg.data)
+        self.result_pub.publish(String(data=result_to_json(result)))
+        if result["error"] is None:
+            self.task_pub.publish(String(data=result["postfix"]))
+            self.get_logger().info(f"{result['id']}: {result['postfix']}")
+        else:
+            self.get_logger().warning(f"{result['id']}: {result['error']}")
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = ParserNode()
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
