@@ -1,15 +1,42 @@
-"""Entry script: starts the whole node graph (ROS launch is not available here).
+"""Entry script: bring up the whole node graph, one process per node (ROS launch is not
+available here), and optionally fly one instruction to completion.
 
-This first version provides the ROS process environment every process of the graph shares.
+    .venv/bin/python bringup.py --instruction "Go to the Ateneum, then the National Theatre"
+    .venv/bin/python bringup.py --env boston                  # keep serving /instruction
+    .venv/bin/python bringup.py --only sitl,bridge            # the vehicle's computer ...
+    .venv/bin/python bringup.py --only map_server,planner,parser   # ... and the ground station
+    .venv/bin/python bringup.py --send "Fly to the Ateneum"   # join a running graph, send, wait
+
+Every process shares one ROS_DOMAIN_ID (honoured when set, else picked and printed) with
+discovery limited to this host. Parameters come from one YAML file per environment
+(config/environments/). Each node logs to its own file. Any child dying, or Ctrl-C, shuts every
+child down, and the script says which child and why.
 """
 from __future__ import annotations
 
+import argparse
+import json
 import os
 import random
+import signal
+import socket
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, Callable
+
+import yaml
 
 ROOT = Path(__file__).resolve().parent
 FASTDDS_PROFILE = ROOT / "config" / "fastdds.xml"
+CONFIG_DIR = ROOT / "config" / "environments"
+BIN = Path(sys.executable).parent
+# Every process of the graph: the name used by --only (and as the ROS node name) -> console script.
+NODES = {"sitl": "drone-sitl", "map_server": "map_server", "planner": "planner",
+         "parser": "parser", "bridge": "bridge"}
+ROS_NODES = [n for n in NODES if n != "sitl"]
 
 
 def pick_domain_id() -> int:
@@ -30,3 +57,374 @@ def ros_environment(domain_id: int, base: dict[str, str] | None = None) -> dict[
     })
     env.pop("ROS_LOCALHOST_ONLY", None)  # deprecated in Jazzy; the range above replaces it
     return env
+
+
+# --------------------------------------------------------------------------- configuration
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def load_config(env: str, path: Path | None) -> dict[str, Any]:
+    """The environment's YAML (config/environments/<env>.yaml, else default.yaml), with the
+    environment name or file put into every node that takes one."""
+    if path is None:
+        named = CONFIG_DIR / f"{Path(env).stem if os.sep in env else env}.yaml"
+        path = named if named.exists() else CONFIG_DIR / "default.yaml"
+    config = yaml.safe_load(path.read_text()) or {}
+    config.setdefault("nodes", {})
+    config.setdefault("sitl", {})
+    for node in ("map_server", "parser"):
+        config["nodes"].setdefault(node, {})["environment"] = env
+    config["path"] = str(path)
+    return config
+
+
+def write_ros_params(config: dict[str, Any], out: Path) -> Path:
+    """A ROS 2 parameters file with one section per node of the graph."""
+    params = {node: {"ros__parameters": values} for node, values in config["nodes"].items()}
+    out.write_text(yaml.safe_dump(params, sort_keys=True))
+    return out
+
+
+def sitl_argv(config: dict[str, Any], address: str, home: tuple[float, float]) -> list[str]:
+    argv = [str(BIN / NODES["sitl"]), "--address", address,
+            "--home", f"{home[0]:.7f},{home[1]:.7f},0"]
+    for key, value in config["sitl"].items():
+        argv += [f"--{key.replace('_', '-')}", str(value)]
+    return argv
+
+
+# --------------------------------------------------------------------------- processes
+
+@dataclass
+class Child:
+    name: str
+    argv: list[str]
+    log_path: Path
+    popen: subprocess.Popen | None = None
+
+    def start(self, env: dict[str, str]) -> None:
+        log = open(self.log_path, "w")
+        self.popen = subprocess.Popen(self.argv, stdout=log, stderr=subprocess.STDOUT, env=env,
+                                      start_new_session=True)
+        log.close()
+
+    def exit_code(self) -> int | None:
+        return self.popen.poll() if self.popen else None
+
+    def last_lines(self, n: int = 8) -> str:
+        lines = self.log_path.read_text(errors="replace").splitlines() if \
+            self.log_path.exists() else []
+        return "\n".join("    " + line for line in lines[-n:])
+
+    def stop(self, timeout: float = 5.0) -> None:
+        """SIGINT to its process group, SIGKILL after the deadline; always reaped."""
+        if self.popen is None or self.popen.poll() is not None:
+            return
+        try:
+            os.killpg(self.popen.pid, signal.SIGINT)
+            self.popen.wait(timeout)
+        except subprocess.TimeoutExpired:
+            os.killpg(self.popen.pid, signal.SIGKILL)
+            self.popen.wait()
+        except ProcessLookupError:
+            pass
+
+
+@dataclass
+class Graph:
+    """The children of one bringup, started together and stopped together."""
+
+    children: list[Child] = field(default_factory=list)
+
+    def start(self, env: dict[str, str]) -> None:
+        for child in self.children:
+            child.start(env)
+
+    def dead_child(self) -> Child | None:
+        return next((c for c in self.children if c.exit_code() is not None), None)
+
+    def stop(self) -> None:
+        for child in reversed(self.children):
+            child.stop()
+
+
+class ChildDied(RuntimeError):
+    def __init__(self, child: Child):
+        code = child.exit_code()
+        why = f"killed by signal {-code}" if code is not None and code < 0 else f"exit code {code}"
+        super().__init__(f"node '{child.name}' died ({why}); its last log lines "
+                         f"({child.log_path}):\n{child.last_lines()}")
+        self.child = child
+
+
+def build_graph(only: list[str], config: dict[str, Any], env_spec: str, run_dir: Path,
+                mavlink_port: int) -> Graph:
+    params = write_ros_params(config, run_dir / "params.yaml")
+    graph = Graph()
+    for name in only:
+        if name == "sitl":
+            home = environment_home(env_spec)
+            argv = sitl_argv(config, f"udpin:127.0.0.1:{mavlink_port}", home)
+        else:
+            argv = [str(BIN / NODES[name]), "--ros-args", "-r", f"__node:={name}",
+                    "--params-file", str(params)]
+            if name == "bridge":
+                argv += ["-p", f"mavlink_address:=udpout:127.0.0.1:{mavlink_port}"]
+        graph.children.append(Child(name, argv, run_dir / f"{name}.log"))
+    return graph
+
+
+def environment_home(env_spec: str) -> tuple[float, float]:
+    """Latitude and longitude of the environment's home cell: where the vehicle boots."""
+    env = load_environment_cached(env_spec)
+    return env.graph.nodes[env.home_cell]["latlon"]
+
+
+_ENVIRONMENTS: dict[str, Any] = {}
+
+
+def load_environment_cached(env_spec: str):
+    from osm_map_server.environment import load_environment
+
+    if env_spec not in _ENVIRONMENTS:
+        _ENVIRONMENTS[env_spec] = load_environment(env_spec)
+    return _ENVIRONMENTS[env_spec]
+
+
+# --------------------------------------------------------------------------- the ROS side
+
+class Supervisor:
+    """The bringup's own ROS node: readiness checks, and one instruction followed to its end."""
+
+    def __init__(self, graph: Graph | None):
+        import rclpy
+        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+        from sensor_msgs.msg import NavSatFix
+        from std_msgs.msg import String
+
+        self._rclpy = rclpy
+        rclpy.init()
+        self.node = rclpy.create_node(f"bringup_{os.getpid()}")
+        self.graph = graph
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                             reliability=ReliabilityPolicy.RELIABLE)
+        self.map_json: str | None = None
+        self.vehicle_status: dict[str, Any] = {}
+        self.results: dict[str, list[dict[str, Any]]] = {"/ltl/result": [], "/plan/result": [],
+                                                        "/mission/status": []}
+        self.track: list[tuple[float, float]] = []
+        self.instruction_pub = self.node.create_publisher(String, "/instruction", 10)
+        self.node.create_subscription(String, "/map/graph", self._on_map, latched)
+        self.node.create_subscription(String, "/drone/status", self._on_vehicle, 10)
+        self.node.create_subscription(NavSatFix, "/drone/fix", self._on_fix, 10)
+        for topic in self.results:
+            self.node.create_subscription(String, topic,
+                                          lambda m, t=topic: self._on_result(t, m.data), 10)
+
+    def _on_map(self, msg) -> None:
+        self.map_json = msg.data
+
+    def _on_vehicle(self, msg) -> None:
+        self.vehicle_status = json.loads(msg.data)
+
+    def _on_fix(self, msg) -> None:
+        self.track.append((msg.latitude, msg.longitude))
+
+    def _on_result(self, topic: str, data: str) -> None:
+        self.results[topic].append(json.loads(data))
+
+    def spin_until(self, condition: Callable[[], bool], timeout: float, what: str) -> None:
+        """Spin until condition() holds, watching the children; raise on a deadline or a death."""
+        deadline = time.monotonic() + timeout
+        while not condition():
+            if self.graph is not None and (dead := self.graph.dead_child()) is not None:
+                raise ChildDied(dead)
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"timed out after {timeout:.0f} s waiting for {what}")
+            self._rclpy.spin_once(self.node, timeout_sec=0.05)
+
+    def wait_ready(self, nodes: list[str], timeout: float) -> None:
+        """Every started ROS node discovered, the map latched, a vehicle heartbeat seen."""
+        ros_nodes = [n for n in nodes if n in ROS_NODES]
+        missing = lambda: sorted(set(ros_nodes) - set(self.node.get_node_names()))  # noqa: E731
+        self.spin_until(lambda: not missing(), timeout, f"nodes {missing()} to come up")
+        if "map_server" in nodes:
+            self.spin_until(lambda: self.map_json is not None, timeout, "the latched map")
+        if "bridge" in nodes:
+            self.spin_until(lambda: self.vehicle_status.get("link") == "connected", timeout,
+                            "a vehicle heartbeat on /drone/status")
+
+    def send(self, text: str, instruction_id: str, timeout: float) -> None:
+        from std_msgs.msg import String
+
+        self.spin_until(lambda: self.instruction_pub.get_subscription_count() > 0, timeout,
+                        "a parser subscribed to /instruction")
+        self.instruction_pub.publish(String(data=json.dumps({"id": instruction_id,
+                                                              "text": text})))
+
+    def result(self, topic: str, instruction_id: str,
+               accept: Callable[[dict[str, Any]], bool] = lambda r: True) -> dict[str, Any] | None:
+        return next((r for r in reversed(self.results[topic])
+                     if r.get("id") == instruction_id and accept(r)), None)
+
+    def close(self) -> None:
+        self.node.destroy_node()
+        self._rclpy.shutdown()
+
+
+def fly_instruction(sup: Supervisor, text: str, timeout: float, follow_flight: bool) -> dict:
+    """Send one instruction and follow it through parser, planner and flight; the summary."""
+    instruction_id = f"bringup-{os.getpid()}-{int(time.time())}"
+    sup.send(text, instruction_id, timeout)
+    started = time.monotonic()
+    sup.spin_until(lambda: sup.result("/ltl/result", instruction_id) is not None, timeout,
+                   "the parser's result")
+    parsed = sup.result("/ltl/result", instruction_id)
+    summary: dict[str, Any] = {"id": instruction_id, "instruction": text, "parse": parsed}
+    if parsed.get("error"):
+        return summary
+    sup.spin_until(lambda: sup.result("/plan/result", instruction_id) is not None, timeout,
+                   "the planner's result")
+    summary["plan"] = sup.result("/plan/result", instruction_id)
+    if summary["plan"].get("error") or not follow_flight:
+        return summary
+    sup.track.clear()
+    finished = lambda r: bool(r.get("done") or r.get("error"))  # noqa: E731
+    sup.spin_until(lambda: sup.result("/mission/status", instruction_id, finished) is not None,
+                   timeout, "the flight to end")
+    summary["mission"] = sup.result("/mission/status", instruction_id, finished)
+    summary["flight_seconds"] = time.monotonic() - started
+    summary["track"] = list(sup.track)
+    return summary
+
+
+def print_summary(summary: dict[str, Any]) -> None:
+    parse, plan, mission = (summary.get(k) or {} for k in ("parse", "plan", "mission"))
+    print(f"instruction : {summary['instruction']}")
+    if parse.get("error"):
+        print(f"parse error : {parse['error']}")
+        return
+    print(f"formula     : {parse.get('postfix')}")
+    print(f"infix       : {parse.get('infix')}")
+    print(f"read back   : {parse.get('readback')}")
+    if plan.get("error"):
+        print(f"plan error  : {plan['error']}")
+        return
+    print(f"landmarks   : {' -> '.join(plan.get('landmarks', []))}")
+    print(f"plan        : {len(plan.get('cells', []))} cells, {plan.get('cost', 0):.0f} m")
+    if mission:
+        print(f"mission     : {mission.get('total')} items, reached {mission.get('reached')}")
+        print(f"flight time : {summary['flight_seconds']:.1f} s (wall clock)")
+        print(f"end state   : {'done' if mission.get('done') else 'error: ' + str(mission.get('error'))}"
+              f", mode {mission.get('mode')}, armed {mission.get('armed')}")
+
+
+def render_summary(env_spec: str, summary: dict[str, Any], out: Path) -> None:
+    from osm_map_server.render import render_map
+
+    plan = summary.get("plan") or {}
+    render_map(load_environment_cached(env_spec), out, path_cells=plan.get("cells"),
+               track_latlon=summary.get("track"), title=summary["instruction"])
+    print(f"map         : {out}")
+
+
+# --------------------------------------------------------------------------- main
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--env", default="helsinki",
+                    help="environment: a registry name, an OSM file or a landmarks.json")
+    ap.add_argument("--instruction", help="fly this one instruction to completion, then stop")
+    ap.add_argument("--send", metavar="TEXT",
+                    help="start nothing: send TEXT to the running graph in ROS_DOMAIN_ID, wait")
+    ap.add_argument("--only", help=f"comma-separated subset of {','.join(NODES)}")
+    ap.add_argument("--config", type=Path, help="parameters YAML (default: per environment)")
+    ap.add_argument("--mavlink-port", type=int,
+                    help="UDP port between bridge and SITL (default: a free one; with --only "
+                         "split across two bringups, give both the same port)")
+    ap.add_argument("--run-dir", type=Path, help="where logs and the map PNG go")
+    ap.add_argument("--timeout", type=float, default=180.0, help="seconds per waiting step")
+    return ap.parse_args(argv)
+
+
+def _interrupt(signum: int, _frame: Any) -> None:
+    raise KeyboardInterrupt(signal.Signals(signum).name)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    domain = os.environ.get("ROS_DOMAIN_ID")
+    domain_id = int(domain) if domain else pick_domain_id()
+    os.environ.update(ros_environment(domain_id))
+    if not domain:
+        print(f"ROS_DOMAIN_ID={domain_id}  (export it in another terminal to join this graph)")
+    if args.send:
+        return run_send(args)
+    only = args.only.split(",") if args.only else list(NODES)
+    unknown = sorted(set(only) - set(NODES))
+    if unknown:
+        print(f"error: unknown node(s) {unknown}; choose from {','.join(NODES)}", file=sys.stderr)
+        return 2
+    run_dir = args.run_dir or ROOT / "runs" / time.strftime("%Y%m%d-%H%M%S")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    config = load_config(args.env, args.config)
+    port = args.mavlink_port or free_udp_port()
+    graph = build_graph(only, config, args.env, run_dir, port)
+    signal.signal(signal.SIGTERM, _interrupt)
+    print(f"starting {', '.join(only)} (logs in {run_dir}, parameters from {config['path']})")
+    graph.start(os.environ.copy())
+    sup = None
+    try:
+        sup = Supervisor(graph)
+        sup.wait_ready(only, args.timeout)
+        print("graph ready: every node up, map latched, vehicle heartbeat"
+              if {"map_server", "bridge"} <= set(only) else "graph ready")
+        if args.instruction:
+            summary = fly_instruction(sup, args.instruction, args.timeout, "bridge" in only)
+            print_summary(summary)
+            if "plan" in summary:
+                render_summary(args.env, summary, run_dir / "flight.png")
+            mission = summary.get("mission") or {}
+            ok = not (summary["parse"].get("error") or (summary.get("plan") or {}).get("error")
+                      or mission.get("error"))
+            return 0 if ok else 1
+        print("serving /instruction; Ctrl-C to stop")
+        sup.spin_until(lambda: False, float("inf"), "Ctrl-C")
+        return 0
+    except ChildDied as died:
+        print(f"error: {died}\nshutting the graph down", file=sys.stderr)
+        return 1
+    except TimeoutError as err:
+        print(f"error: {err}\nshutting the graph down (logs in {run_dir})", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt as stop:
+        print(f"{stop.args[0] if stop.args else 'Ctrl-C'}: shutting the graph down")
+        return 130
+    finally:
+        if sup is not None:
+            sup.close()
+        graph.stop()
+        print("every node stopped")
+
+
+def run_send(args: argparse.Namespace) -> int:
+    """Join the running graph, send one instruction, follow it to its end."""
+    sup = Supervisor(None)
+    try:
+        summary = fly_instruction(sup, args.send, args.timeout, follow_flight=True)
+        print_summary(summary)
+        return 0 if not (summary["parse"].get("error") or
+                         (summary.get("plan") or {}).get("error")) else 1
+    except TimeoutError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 1
+    finally:
+        sup.close()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
