@@ -1,0 +1,467 @@
+"""Cheapest plans on a map graph for an LTLf task, by search over (cell, progressed formula).
+
+The map graph is a labelled transition system: a state is a cell, a move goes to a neighbouring
+cell at the cost of the edge ``length`` (metres), and a cell's label is its ``props``. The
+product state (c, φ) means "φ must hold on the trace from c on". It is accepting when
+``ltl.holds_at_end(φ, label(c))`` (the trace may end at c), and its successors are
+(c', progress(φ, label(c))) for the neighbours c' of c. Progression is computed lazily, only for
+the product states the search reaches (never an automaton up front), and successors whose
+formula progressed to FALSE are pruned.
+
+Hovering, a repeated state in the trace, is a successor only when the formula contains X. LTLf
+without X is stutter-invariant: repeating a state can neither make an X-free task satisfiable
+nor its plan cheaper, so hovering would only grow the search. With X it matters: ``at_a at_a X
+&`` ("be at a, and at a next") is met only by staying. A hover costs 0 m (nothing is flown) and
+appears in the plan as a repeated cell.
+
+The search is A* with an admissible bound built from the formula and graph distances to landmark
+cells: ``F (a & F b)`` from c costs at least d(c, a) + d(a, b), ``&`` takes the larger bound, ``|``
+the smaller, and a proposition false in c makes the state a dead end. Distances come from
+Dijkstra runs from the landmark cells, computed once per graph and kept in the graph's
+`MapIndex` (with its adjacency and labels) while the graph object lives: a map graph is read-only
+once planned on. Queue ties break on cost so far, then cell id, then insertion order, so one
+graph and task always give the same plan.
+"""
+from __future__ import annotations
+
+import heapq
+import itertools
+import math
+import weakref
+from dataclasses import dataclass
+from typing import Callable, Iterable
+
+import networkx as nx
+import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import dijkstra
+
+from . import ltl
+from .ltl import FALSE, Formula
+
+NO_PROPS: frozenset[str] = frozenset()
+DEFAULT_MAX_EXPANSIONS = 200_000
+
+
+@dataclass
+class Plan:
+    """The cheapest satisfying path: its cells (start first), landmarks and cost in metres."""
+    cells: list[int]
+    landmarks: list[str]
+    propositions: list[str]
+    cost: float
+    formula: Formula
+    expansions: int = 0
+
+
+class PlanningError(ValueError):
+    """No plan for the task; the message says why."""
+
+
+def plan(graph: nx.Graph, formula: Formula | str, start: int, *,
+         max_expansions: int = DEFAULT_MAX_EXPANSIONS) -> Plan:
+    """The cheapest path from `start` whose trace of cell labels satisfies `formula` (LTLf).
+
+    `formula` is a Formula or its postfix text. Raises PlanningError with the reason: malformed
+    formula, start not a cell, propositions the map does not have, an unsatisfiable task (naming
+    the landmark that blocks it where one can be named), or the expansion budget spent.
+    """
+    task = as_formula(formula)
+    if start not in graph:
+        raise PlanningError(f"start cell {start!r} is not a cell of the map graph")
+    if max_expansions < 1:
+        raise PlanningError(f"max_expansions must be at least 1, got {max_expansions}")
+    index = MapIndex.of(graph)
+    unknown = ltl.propositions(task) - index.propositions
+    if unknown:
+        known = ", ".join(sorted(index.propositions)) or "none"
+        raise PlanningError(f"unknown proposition(s) {', '.join(sorted(unknown))}: not in the "
+                            f"map (the map has {known})")
+    product = _Product(index, task)
+    found = product.search(start, max_expansions)
+    if found is None:
+        raise PlanningError(_why_no_plan(graph, index, task, start, product, max_expansions))
+    cells, cost = found
+    names = _landmarks(index, cells)
+    return Plan(cells=cells, landmarks=names, propositions=[ltl.proposition(n) for n in names],
+                cost=cost, formula=task, expansions=product.expansions)
+
+
+def as_formula(formula: Formula | str) -> Formula:
+    """A Formula from a Formula or postfix text; malformed text raises PlanningError."""
+    if isinstance(formula, str):
+        try:
+            return ltl.parse_postfix(formula)
+        except ltl.LTLSyntaxError as err:
+            raise PlanningError(f"malformed formula: {err}") from err
+    return formula
+
+
+def trace(graph: nx.Graph, cells: Iterable[int]) -> list[frozenset[str]]:
+    """The trace of a path: each cell's label, in order."""
+    return [frozenset(graph.nodes[c].get("props", NO_PROPS)) for c in cells]
+
+
+def has_next(f: Formula) -> bool:
+    """Whether the formula uses X anywhere."""
+    return isinstance(f, tuple) and (f[0] == "X" or any(has_next(a) for a in f[1:]))
+
+
+# --------------------------------------------------------------------------- the map graph
+
+_INDEXES: "weakref.WeakKeyDictionary[nx.Graph, MapIndex]" = weakref.WeakKeyDictionary()
+
+
+class MapIndex:
+    """What planning reads from a map graph, in plain containers, plus graph distances from
+    landmark cells computed on demand. Built once per graph object (rebuilt if its number of
+    nodes changes): change a planned-on graph's edges, labels or lengths only by building a new
+    graph."""
+
+    def __init__(self, graph: nx.Graph):
+        self.size = graph.number_of_nodes()
+        self.cells = sorted(graph)
+        self.position = {c: i for i, c in enumerate(self.cells)}
+        self.labels = {c: frozenset(graph.nodes[c].get("props") or NO_PROPS) for c in self.cells}
+        self.landmark = {c: graph.nodes[c].get("landmark") for c in self.cells}
+        self.moves = {c: tuple(sorted((n, _length(c, n, e)) for n, e in graph.adj[c].items()))
+                      for c in self.cells}
+        cells_with: dict[str, list[int]] = {}
+        for c in self.cells:
+            for p in self.labels[c]:
+                cells_with.setdefault(p, []).append(c)
+        self.cells_with = {p: tuple(cs) for p, cs in cells_with.items()}
+        self.propositions = frozenset(self.cells_with)
+        self._matrix: csr_matrix | None = None
+        self._distances: dict[tuple[int, ...], list[float]] = {}
+
+    @classmethod
+    def of(cls, graph: nx.Graph) -> "MapIndex":
+        index = _INDEXES.get(graph)
+        if index is None or index.size != graph.number_of_nodes():
+            index = _INDEXES[graph] = cls(graph)
+        return index
+
+    def distances(self, sources: tuple[int, ...]) -> list[float]:
+        """Graph distance from the nearest of `sources` to every cell, by position."""
+        found = self._distances.get(sources)
+        if found is None:
+            if self._matrix is None:
+                self._matrix = self._adjacency_matrix()
+            rows = dijkstra(self._matrix, directed=False,
+                            indices=[self.position[c] for c in sources], min_only=True)
+            found = self._distances[sources] = np.asarray(rows).ravel().tolist()
+        return found
+
+    def distance(self, sources: tuple[int, ...], cell: int) -> float:
+        return self.distances(sources)[self.position[cell]]
+
+    def _adjacency_matrix(self) -> csr_matrix:
+        rows, cols, lengths = [], [], []
+        for c, moves in self.moves.items():
+            for n, length in moves:
+                rows.append(self.position[c])
+                cols.append(self.position[n])
+                lengths.append(length)
+        size = len(self.cells)
+        return csr_matrix((lengths, (rows, cols)), shape=(size, size))
+
+
+def _length(u: int, v: int, edge: dict) -> float:
+    length = edge.get("length")
+    if not isinstance(length, (int, float)) or not 0.0 <= length < math.inf:
+        raise PlanningError(f"edge {u}-{v} has no valid 'length' (metres), got {length!r}")
+    return float(length)
+
+
+# --------------------------------------------------------------------------- the product search
+
+Bound = Callable[[int], float]
+
+
+class _Product:
+    """The lazy product of a map and a formula's progressions, searched by A*.
+
+    Formulas met during the search are interned as small ints (FALSE is 0), so product states
+    are int pairs that hash in constant time; nested formula tuples do not cache their hash."""
+
+    def __init__(self, index: MapIndex, task: Formula):
+        self.index = index
+        self.hover = has_next(task)
+        self.expansions = 0
+        self.exhausted = False
+        self.formulas: list[Formula] = []
+        self.bounds: list[Bound] = []
+        self._ids: dict[Formula, int] = {}
+        self._next: dict[tuple[int, frozenset[str]], int] = {}
+        self._end: dict[tuple[int, frozenset[str]], bool] = {}
+        self._lower_bound = _LowerBound(index)
+        self.intern(FALSE)
+        self.task = self.intern(task)
+
+    def intern(self, f: Formula) -> int:
+        fid = self._ids.get(f)
+        if fid is None:
+            fid = self._ids[f] = len(self.formulas)
+            self.formulas.append(f)
+            self.bounds.append(self._lower_bound.compile(f))
+        return fid
+
+    def progress(self, fid: int, label: frozenset[str]) -> int:
+        key = (fid, label)
+        nxt = self._next.get(key)
+        if nxt is None:
+            nxt = self._next[key] = self.intern(ltl.progress(self.formulas[fid], label))
+        return nxt
+
+    def ends(self, fid: int, label: frozenset[str]) -> bool:
+        key = (fid, label)
+        done = self._end.get(key)
+        if done is None:
+            done = self._end[key] = ltl.holds_at_end(self.formulas[fid], label)
+        return done
+
+    def search(self, start: int, max_expansions: int) -> tuple[list[int], float] | None:
+        """The cheapest accepting path as (cells, cost), or None: then `exhausted` says whether
+        every reachable product state was ruled out (else the budget ran out)."""
+        labels, moves, bounds = self.index.labels, self.index.moves, self.bounds
+        first = (start, self.task)
+        best: dict[tuple[int, int], float] = {first: 0.0}
+        parent: dict[tuple[int, int], tuple[int, int] | None] = {first: None}
+        order = itertools.count()
+        queue = [(bounds[self.task](start), 0.0, start, next(order), self.task)]
+        while queue:
+            estimate, g, cell, _, fid = heapq.heappop(queue)
+            if estimate == math.inf:
+                break
+            if g > best[(cell, fid)]:
+                continue  # a cheaper copy of this state was queued later
+            label = labels[cell]
+            if self.ends(fid, label):
+                return _unwind(parent, (cell, fid)), g
+            if self.expansions >= max_expansions:
+                return None
+            self.expansions += 1
+            rest = self.progress(fid, label)
+            if rest == 0:
+                continue  # progressed to FALSE
+            bound = bounds[rest]
+            options = ((cell, 0.0),) + moves[cell] if self.hover else moves[cell]
+            for nxt, length in options:
+                cost = g + length
+                state = (nxt, rest)
+                if cost < best.get(state, math.inf):
+                    h = bound(nxt)
+                    if h == math.inf:
+                        continue
+                    best[state] = cost
+                    parent[state] = (cell, fid)
+                    heapq.heappush(queue, (cost + h, cost, nxt, next(order), rest))
+        self.exhausted = True
+        return None
+
+
+def _unwind(parent: dict, state: tuple[int, int] | None) -> list[int]:
+    cells = []
+    while state is not None:
+        cells.append(state[0])
+        state = parent[state]
+    return cells[::-1]
+
+
+class _LowerBound:
+    """An admissible A* heuristic: metres any path from a cell must fly to satisfy a formula,
+    compiled per formula into a function of the cell.
+
+    A proposition false in the cell is infinite (a dead end); ``&`` is the larger bound of its
+    operands, ``|`` the smaller, ``G f`` the bound of f (f holds here too); ``F f``, ``X f`` and
+    ``g U f`` need f to hold at some cell t later, so cost at least d(c, t) + bound(f, t),
+    minimised over the cells where f can hold at all (its anchors). For nested sequences that is
+    the exact length of the unconstrained tour. Where f can hold anywhere, the bound is the
+    distance to the farthest proposition that f requires."""
+
+    def __init__(self, index: MapIndex):
+        self.index = index
+        self._compiled: dict[Formula, Bound] = {}
+        self._anchors: dict[Formula, tuple[int, ...] | None] = {}
+
+    def compile(self, f: Formula) -> Bound:
+        bound = self._compiled.get(f)
+        if bound is None:
+            bound = self._compiled[f] = self._compile(f)
+        return bound
+
+    def _compile(self, f: Formula) -> Bound:
+        labels = self.index.labels
+        if isinstance(f, str):
+            return lambda c: 0.0 if f in labels[c] else math.inf
+        op = f[0]
+        if f == FALSE:
+            return lambda c: math.inf
+        if op == "!" and isinstance(f[1], str):
+            return lambda c: math.inf if f[1] in labels[c] else 0.0
+        if op in ("&", "|"):
+            parts = [self.compile(a) for a in f[1:]]
+            pick = max if op == "&" else min
+            return lambda c: pick([part(c) for part in parts])
+        if op == "G":
+            return self.compile(f[1])
+        if op in ("F", "X", "U"):
+            return self._eventually(f[-1])
+        return lambda c: 0.0  # true, negations of compound formulas
+
+    def _eventually(self, f: Formula) -> Bound:
+        """Bound for 'f holds at some later cell': the cheapest way to an anchor of f and on."""
+        position = self.index.position
+        anchors = self.anchors(f)
+        if anchors is None:
+            tables = [self.index.distances(self.index.cells_with[p]) for p in sorted(required(f))]
+            return lambda c: max([t[position[c]] for t in tables], default=0.0)
+        inner = self.compile(f)
+        legs = [(self.index.distances((t,)), inner(t)) for t in anchors]
+        legs = [(table, rest) for table, rest in legs if rest < math.inf]
+        if len(legs) == 1:
+            table, rest = legs[0]
+            return lambda c: table[position[c]] + rest
+        return lambda c: min([table[position[c]] + rest for table, rest in legs],
+                             default=math.inf)
+
+    def anchors(self, f: Formula) -> tuple[int, ...] | None:
+        """The cells where f can hold at the first state (None: possibly anywhere)."""
+        if f not in self._anchors:
+            self._anchors[f] = self._anchor_cells(f)
+        return self._anchors[f]
+
+    def _anchor_cells(self, f: Formula) -> tuple[int, ...] | None:
+        if isinstance(f, str):
+            return self.index.cells_with.get(f, ())
+        op = f[0]
+        if f == FALSE:
+            return ()
+        if op == "G":
+            return self.anchors(f[1])
+        if op not in ("&", "|", "U"):
+            return None
+        parts = [self.anchors(a) for a in f[1:]]
+        if op == "&":
+            known = [set(p) for p in parts if p is not None]
+            return tuple(sorted(set.intersection(*known))) if known else None
+        if any(p is None for p in parts):
+            return None
+        return tuple(sorted(set().union(*parts)))
+
+
+# --------------------------------------------------------------------------- formula facts
+
+def required(f: Formula) -> frozenset[str]:
+    """Propositions that every trace satisfying f visits (a sound under-approximation)."""
+    if isinstance(f, str):
+        return frozenset((f,))
+    op = f[0]
+    if op == "&":
+        return frozenset().union(*(required(a) for a in f[1:]))
+    if op == "|":
+        return frozenset.intersection(*(required(a) for a in f[1:]))
+    if op in ("F", "G", "X"):
+        return required(f[1])
+    if op == "U":
+        return required(f[2])
+    return NO_PROPS  # true, false, negation
+
+
+def avoided(f: Formula) -> frozenset[str]:
+    """Propositions the formula forbids throughout: p for every top-level conjunct G(... & !p)."""
+    def conjuncts(g: Formula) -> list[Formula]:
+        if isinstance(g, tuple) and g[0] == "&":
+            return [c for a in g[1:] for c in conjuncts(a)]
+        return [g]
+    return frozenset(n[1] for g in conjuncts(f) if isinstance(g, tuple) and g[0] == "G"
+                     for n in conjuncts(g[1])
+                     if isinstance(n, tuple) and n[0] == "!" and isinstance(n[1], str))
+
+
+# --------------------------------------------------------------------------- why no plan
+
+def _why_no_plan(graph: nx.Graph, index: MapIndex, task: Formula, start: int,
+                 product: _Product, budget: int) -> str:
+    """The most specific reason that no path satisfies the task."""
+    labels = set(index.labels.values())
+    where = _describe_cell(index, start)
+    infix = ltl.to_infix(task)
+    if not _satisfiable(product, None, labels, budget):
+        return f"the formula {infix} is unsatisfiable: no sequence of this map's cells satisfies it"
+    start_label = index.labels[start]
+    if not _satisfiable(product, start_label, labels, budget):
+        blocked = sorted(start_label & avoided(task))
+        if blocked:
+            return f"the start, {where}, is {' and '.join(blocked)}, which the task avoids"
+        return f"no trace that starts at {where} satisfies {infix}"
+    unreachable = _unreachable(graph, index, task, start, where)
+    if unreachable:
+        return unreachable
+    if not product.exhausted:
+        return (f"no plan found within max_expansions={budget} product states ({infix} from "
+                f"{where})")
+    return (f"no path in the map from {where} satisfies {infix} ({product.expansions} product "
+            f"states searched)")
+
+
+def _satisfiable(product: _Product, first: frozenset[str] | None,
+                 labels: set[frozenset[str]], budget: int) -> bool:
+    """Whether some sequence of the map's labels (starting with `first` if given) satisfies the
+    task, ignoring adjacency; True when still undecided after `budget` formulas."""
+    firsts = [first] if first is not None else sorted(labels, key=sorted)
+    frontier: list[int] = []
+    for label in firsts:
+        if product.ends(product.task, label):
+            return True
+        frontier.append(product.progress(product.task, label))
+    seen = set(frontier)
+    while frontier:
+        fid = frontier.pop()
+        if fid == 0:
+            continue  # FALSE
+        for label in labels:
+            if product.ends(fid, label):
+                return True
+            nxt = product.progress(fid, label)
+            if nxt not in seen:
+                if len(seen) >= budget:
+                    return True
+                seen.add(nxt)
+                frontier.append(nxt)
+    return False
+
+
+def _unreachable(graph: nx.Graph, index: MapIndex, task: Formula, start: int,
+                 where: str) -> str | None:
+    """A message naming a required proposition that the avoided cells cut off from the start."""
+    def reaches(prop: str, blocked: frozenset[str]) -> bool:
+        allowed = [c for c in index.cells if c == start or not index.labels[c] & blocked]
+        seen = nx.node_connected_component(graph.subgraph(allowed), start)
+        return any(prop in index.labels[c] for c in seen)
+
+    avoid = avoided(task)
+    for prop in sorted(required(task)):
+        if not reaches(prop, NO_PROPS):
+            return f"{prop} is not reachable from {where}"
+        if not reaches(prop, avoid):
+            culprits = [a for a in sorted(avoid) if not reaches(prop, frozenset((a,)))]
+            return (f"{prop} is never reachable from {where} without entering "
+                    f"{' or '.join(culprits or sorted(avoid))}")
+    return None
+
+
+def _describe_cell(index: MapIndex, cell: int) -> str:
+    name = index.landmark[cell]
+    return f"cell {cell} ({name})" if name else f"cell {cell}"
+
+
+def _landmarks(index: MapIndex, cells: list[int]) -> list[str]:
+    """Landmark names of the path's landmark cells in order, consecutive repeats collapsed."""
+    names: list[str] = []
+    for c in cells:
+        name = index.landmark[c]
+        if name and (not names or names[-1] != name):
+            names.append(name)
+    return names
