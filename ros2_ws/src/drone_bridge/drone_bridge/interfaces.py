@@ -1,0 +1,92 @@
+"""What the bridge puts on (and takes off) the wire: topic names and the JSON it speaks.
+
+Published (std_msgs/String, JSON objects):
+
+`/drone/status`, at 2 Hz and on every link change:
+    link          "connecting" | "up" | "lost"
+    address       the MAVLink address (pymavlink syntax)
+    system_id     the vehicle's MAVLink system id (0 until one answered)
+    mode          flight mode name (ArduCopter names: GUIDED, AUTO, RTL, LAND, ...)
+    armed         bool
+    lat, lon      degrees, or null before a position
+    alt           metres above home, or null
+    fix_type      GPS fix type (0-1 none, 2 = 2D, 3 = 3D ...)
+    battery       percent remaining, or null
+    on_ground     bool
+    reconnects    how many times the link was re-established
+    error         the last link or vehicle error, or null
+
+`/mission/status`, on every change and at 1 Hz:
+    mission_id    the /plan/result id of the plan being flown (or "path-<sec>.<nanosec>"), or null
+    state         "idle" | "waiting_for_map" | "uploading" | "starting" | "flying" | "done" |
+                  "failed" | "replaced"
+    current_item  the vehicle's current mission item (MISSION_CURRENT), or null
+    items_reached [seq, ...] in order
+    total         number of mission items (item 0, home, included)
+    waypoints     number of NAV_WAYPOINT items
+    landmarks_reached [name, ...] landmark waypoints reached, in order
+    done          bool: every item flown
+    error         what went wrong (link lost, upload failed: MAV_MISSION_..., refused: ...), or null
+    plan_file     the .plan file the mission was exported to, or null
+
+Subscribed: `/plan/path` (nav_msgs/Path, frame "map"), `/plan/result` (String JSON; only the
+keys in PLAN_RESULT_KEYS are used; its `stamp` equals the header stamp of the matching path),
+`/map/graph` (latched; the ENU origin and landmark cells).
+"""
+from __future__ import annotations
+
+import json
+from typing import Any
+
+from osm_map_server.interfaces import check_keys
+
+PATH_TOPIC = "/plan/path"
+PLAN_RESULT_TOPIC = "/plan/result"
+FIX_TOPIC = "/drone/fix"
+POSE_TOPIC = "/drone/pose"
+DRONE_STATUS_TOPIC = "/drone/status"
+MISSION_STATUS_TOPIC = "/mission/status"
+
+OPTIONAL_FLOAT = (float, type(None))
+DRONE_STATUS_KEYS = {"link": str, "address": str, "system_id": int, "mode": str, "armed": bool,
+                     "lat": OPTIONAL_FLOAT, "lon": OPTIONAL_FLOAT, "alt": OPTIONAL_FLOAT,
+                     "fix_type": int, "battery": (int, type(None)), "on_ground": bool,
+                     "reconnects": int, "error": (str, type(None))}
+MISSION_STATUS_KEYS = {"mission_id": (str, type(None)), "state": str,
+                       "current_item": (int, type(None)), "items_reached": list, "total": int,
+                       "waypoints": int, "landmarks_reached": list, "done": bool,
+                       "error": (str, type(None)), "plan_file": (str, type(None))}
+MISSION_STATES = ("idle", "waiting_for_map", "uploading", "starting", "flying", "done",
+                  "failed", "replaced")
+PLAN_RESULT_KEYS = {"id": str, "stamp": dict, "error": (str, type(None))}
+STAMP_KEYS = {"sec": int, "nanosec": int}
+
+
+def status_json(payload: dict[str, Any], keys: dict[str, Any], what: str) -> str:
+    """Serialise a status payload after checking it has exactly the documented keys."""
+    check_keys(payload, keys, what)
+    extra = set(payload) - set(keys)
+    if extra:
+        raise ValueError(f"{what}: undocumented keys {sorted(extra)}")
+    return json.dumps(payload)
+
+
+def drone_status_json(payload: dict[str, Any]) -> str:
+    return status_json(payload, DRONE_STATUS_KEYS, "/drone/status")
+
+
+def mission_status_json(payload: dict[str, Any]) -> str:
+    if payload.get("state") not in MISSION_STATES:
+        raise ValueError(f"/mission/status: unknown state {payload.get('state')!r}")
+    return status_json(payload, MISSION_STATUS_KEYS, "/mission/status")
+
+
+def parse_plan_result(text: str) -> tuple[dict, tuple[int, int]]:
+    """The /plan/result payload and its (sec, nanosec) stamp; ValueError on bad JSON/keys."""
+    try:
+        payload = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"/plan/result is not JSON: {exc}") from None
+    check_keys(payload, PLAN_RESULT_KEYS, "/plan/result")
+    stamp = check_keys(payload["stamp"], STAMP_KEYS, "/plan/result stamp")
+    return payload, (stamp["sec"], stamp["nanosec"])

@@ -1,0 +1,301 @@
+"""Plans to MAVLink mission items, and QGroundControl .plan files to and from them.
+
+A mission is the list an autopilot stores: item 0 is home (ArduPilot overwrites it with the
+vehicle's own home, so we only send a placeholder), then NAV_TAKEOFF, one NAV_WAYPOINT per kept
+path point, and a final LAND or RTL. Positions travel as MAV_FRAME_GLOBAL_RELATIVE_ALT_INT with
+latitude/longitude in degE7 integers, the precision the mission protocol's _INT messages carry.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable, Sequence
+
+from osm_map_server.geodesy import LocalFrame
+
+# MAVLink numbers used here (common.xml); named so the code reads as the spec does.
+MAV_CMD_NAV_WAYPOINT = 16
+MAV_CMD_NAV_RETURN_TO_LAUNCH = 20
+MAV_CMD_NAV_LAND = 21
+MAV_CMD_NAV_TAKEOFF = 22
+MAV_FRAME_GLOBAL = 0
+MAV_FRAME_GLOBAL_RELATIVE_ALT = 3
+MAV_FRAME_GLOBAL_INT = 5
+MAV_FRAME_GLOBAL_RELATIVE_ALT_INT = 6
+MAV_FRAME_GLOBAL_TERRAIN_ALT = 10
+MAV_FRAME_GLOBAL_TERRAIN_ALT_INT = 11
+MAV_FRAME_MISSION = 2
+
+END_ACTIONS = {"land": MAV_CMD_NAV_LAND, "rtl": MAV_CMD_NAV_RETURN_TO_LAUNCH}
+NAV_COMMANDS = {MAV_CMD_NAV_WAYPOINT: "WAYPOINT", MAV_CMD_NAV_TAKEOFF: "TAKEOFF",
+                MAV_CMD_NAV_LAND: "LAND", MAV_CMD_NAV_RETURN_TO_LAUNCH: "RTL"}
+# The _INT frames and their float twins mean the same thing; ArduPilot answers a download
+# with the float frame numbers whatever was uploaded, so comparisons go through this map.
+_FRAME_FAMILY = {MAV_FRAME_GLOBAL_INT: MAV_FRAME_GLOBAL,
+                 MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                 MAV_FRAME_GLOBAL_TERRAIN_ALT_INT: MAV_FRAME_GLOBAL_TERRAIN_ALT}
+_TO_INT_FRAME = {v: k for k, v in _FRAME_FAMILY.items()}
+
+
+class MissionFormatError(ValueError):
+    """A waypoint list or .plan file that cannot become a mission; the message says why."""
+
+
+@dataclass(frozen=True)
+class MissionItem:
+    """One MISSION_ITEM_INT: x/y are degE7 latitude/longitude for global frames."""
+
+    seq: int
+    command: int
+    frame: int = MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+    x: int = 0
+    y: int = 0
+    z: float = 0.0
+    param1: float = 0.0
+    param2: float = 0.0
+    param3: float = 0.0
+    param4: float = 0.0
+    autocontinue: int = 1
+
+    @property
+    def lat(self) -> float:
+        return self.x / 1e7
+
+    @property
+    def lon(self) -> float:
+        return self.y / 1e7
+
+    @property
+    def name(self) -> str:
+        return NAV_COMMANDS.get(self.command, f"CMD_{self.command}")
+
+    def same_as(self, other: MissionItem, alt_tolerance: float = 0.05) -> bool:
+        """Equal as an autopilot stores it: command, frame family, position (1 degE7, 5 cm).
+
+        Parameters are not compared: ArduPilot repacks them (e.g. drops a waypoint's yaw)."""
+        return (self.seq == other.seq and self.command == other.command
+                and frame_family(self.frame) == frame_family(other.frame)
+                and abs(self.x - other.x) <= 1 and abs(self.y - other.y) <= 1
+                and abs(self.z - other.z) <= alt_tolerance)
+
+
+def frame_family(frame: int) -> int:
+    """The float-frame twin of an _INT frame (identity for the others)."""
+    return _FRAME_FAMILY.get(frame, frame)
+
+
+def int_frame(frame: int) -> int:
+    """The _INT twin of a global float frame (identity for the others)."""
+    return _TO_INT_FRAME.get(frame, frame)
+
+
+def to_deg_e7(degrees: float) -> int:
+    return int(round(degrees * 1e7))
+
+
+@dataclass
+class Mission:
+    """Items as uploaded, plus which input waypoint each NAV_WAYPOINT item came from."""
+
+    items: list[MissionItem]
+    home: tuple[float, float, float]  # lat, lon, alt (AMSL metres; 0 when unknown)
+    source_index: dict[int, int] = field(default_factory=dict)  # item seq -> input point index
+    landmarks: dict[int, str] = field(default_factory=dict)  # item seq -> landmark name
+
+    @property
+    def waypoint_count(self) -> int:
+        return sum(1 for item in self.items if item.command == MAV_CMD_NAV_WAYPOINT)
+
+    @property
+    def last_seq(self) -> int:
+        return self.items[-1].seq
+
+    @property
+    def takeoff_altitude(self) -> float:
+        """The NAV_TAKEOFF altitude, else the highest item (a .plan without a take-off)."""
+        for item in self.items[1:]:
+            if item.command == MAV_CMD_NAV_TAKEOFF:
+                return item.z
+        return max((item.z for item in self.items[1:]), default=10.0) or 10.0
+
+
+def thin_collinear(points: Sequence[tuple[float, float]], keep: Iterable[int] = (),
+                   tolerance: float = 1.0) -> list[int]:
+    """Indices of the points worth flying to: the ends, every index in `keep` (landmarks), and
+    every point where the path bends by more than `tolerance` metres off the straight line
+    between its kept neighbours. Consecutive duplicates collapse onto the first."""
+    if len(points) <= 2:
+        return list(range(len(points)))
+    must = set(keep) | {0, len(points) - 1}
+    kept = [0]
+    for i in range(1, len(points) - 1):
+        if i in must:
+            kept.append(i)
+            continue
+        anchor, here, ahead = points[kept[-1]], points[i], points[i + 1]
+        if _distance_to_segment(here, anchor, ahead) > tolerance:
+            kept.append(i)
+    kept.append(len(points) - 1)
+    return [i for n, i in enumerate(kept)
+            if n == 0 or i in must or points[i] != points[kept[n - 1]]]
+
+
+def _distance_to_segment(p: tuple[float, float], a: tuple[float, float],
+                         b: tuple[float, float]) -> float:
+    (px, py), (ax, ay), (bx, by) = p, a, b
+    dx, dy = bx - ax, by - ay
+    length2 = dx * dx + dy * dy
+    t = 0.0 if length2 == 0 else max(0.0, min(1.0, ((px - ax) * dx + (py - ay) * dy) / length2))
+    return math.hypot(px - (ax + t * dx), py - (ay + t * dy))
+
+
+def build_mission(waypoints: Sequence[tuple[float, float]], altitude: float,
+                  end_action: str = "land", home: tuple[float, float, float] | None = None,
+                  landmarks: dict[int, str] | None = None,
+                  source_index: Sequence[int] | None = None) -> Mission:
+    """Mission items for lat/lon waypoints flown at `altitude` metres above home.
+
+    `landmarks` maps waypoint index -> landmark name (kept on the matching item seq);
+    `source_index[i]` is where waypoint i came from in the caller's list (default: i)."""
+    if not waypoints:
+        raise MissionFormatError("a mission needs at least one waypoint")
+    if not 0 < altitude <= 10_000:
+        raise MissionFormatError(f"altitude must be in (0, 10000] m, got {altitude}")
+    if end_action not in END_ACTIONS:
+        raise MissionFormatError(f"end action must be one of {sorted(END_ACTIONS)}, "
+                                 f"got {end_action!r}")
+    for lat, lon in waypoints:
+        if not (-90 <= lat <= 90 and -180 <= lon <= 180):
+            raise MissionFormatError(f"waypoint ({lat}, {lon}) is not a latitude/longitude")
+    home = home or (waypoints[0][0], waypoints[0][1], 0.0)
+    hx, hy = to_deg_e7(home[0]), to_deg_e7(home[1])
+    items = [MissionItem(0, MAV_CMD_NAV_WAYPOINT, MAV_FRAME_GLOBAL_INT, hx, hy, home[2]),
+             MissionItem(1, MAV_CMD_NAV_TAKEOFF, MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, hx, hy,
+                         altitude)]
+    first_wp = len(items)
+    for lat, lon in waypoints:
+        items.append(MissionItem(len(items), MAV_CMD_NAV_WAYPOINT,
+                                 MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, to_deg_e7(lat),
+                                 to_deg_e7(lon), altitude))
+    last = items[-1]
+    if END_ACTIONS[end_action] == MAV_CMD_NAV_LAND:
+        items.append(MissionItem(len(items), MAV_CMD_NAV_LAND, MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                                 last.x, last.y, 0.0))
+    else:
+        items.append(MissionItem(len(items), MAV_CMD_NAV_RETURN_TO_LAUNCH,
+                                 MAV_FRAME_GLOBAL_RELATIVE_ALT_INT))
+    index = list(source_index) if source_index is not None else list(range(len(waypoints)))
+    return Mission(items=items, home=home,
+                   source_index={first_wp + i: index[i] for i in range(len(waypoints))},
+                   landmarks={first_wp + i: name for i, name in (landmarks or {}).items()})
+
+
+def mission_from_path(points_enu: Sequence[tuple[float, float]], frame: LocalFrame,
+                      altitude: float, end_action: str = "land",
+                      landmarks: dict[int, str] | None = None, thin_tolerance: float = 1.0,
+                      home: tuple[float, float, float] | None = None) -> Mission:
+    """A mission from path points in the map's ENU frame: thin collinear points (never a
+    landmark's), convert to lat/lon through the map's LocalFrame, build the items."""
+    landmarks = landmarks or {}
+    kept = thin_collinear(points_enu, keep=landmarks, tolerance=thin_tolerance)
+    waypoints = [frame.to_geodetic(*points_enu[i])[:2] for i in kept]
+    return build_mission(waypoints, altitude, end_action, home=home,
+                         landmarks={n: landmarks[i] for n, i in enumerate(kept)
+                                    if i in landmarks},
+                         source_index=kept)
+
+
+def waypoints_from_json(text: str) -> list[tuple[float, float]]:
+    """A JSON list of [lat, lon] pairs (a third number, altitude, is ignored)."""
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise MissionFormatError(f"waypoints are not JSON: {exc}") from None
+    if not isinstance(data, list) or not data:
+        raise MissionFormatError("waypoints must be a non-empty JSON list of [lat, lon]")
+    points = []
+    for n, point in enumerate(data):
+        if (not isinstance(point, (list, tuple)) or len(point) < 2
+                or not all(isinstance(v, (int, float)) for v in point[:2])):
+            raise MissionFormatError(f"waypoint {n} is {point!r}, expected [lat, lon]")
+        points.append((float(point[0]), float(point[1])))
+    return points
+
+
+# ---- QGroundControl .plan (JSON, "fileType": "Plan", mission version 2) ----
+
+def plan_to_json(mission: Mission, cruise_speed: float = 5.0, hover_speed: float = 5.0) -> str:
+    """The mission as a QGroundControl .plan document (home goes to plannedHomePosition)."""
+    items = []
+    for item in mission.items[1:]:
+        global_frame = frame_family(item.frame) in (MAV_FRAME_GLOBAL,
+                                                    MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                                                    MAV_FRAME_GLOBAL_TERRAIN_ALT)
+        x, y = (item.lat, item.lon) if global_frame else (float(item.x), float(item.y))
+        params = [item.param1, item.param2, item.param3, item.param4, x, y, item.z]
+        items.append({
+            "type": "SimpleItem", "autoContinue": bool(item.autocontinue),
+            "command": item.command, "doJumpId": item.seq, "frame": frame_family(item.frame),
+            "params": [None if isinstance(p, float) and math.isnan(p) else p for p in params],
+            "Altitude": item.z, "AltitudeMode": 1, "AMSLAltAboveTerrain": None,
+        })
+    plan = {
+        "fileType": "Plan", "version": 1, "groundStation": "drone_bridge",
+        "mission": {"version": 2, "firmwareType": 3, "vehicleType": 2,
+                    "cruiseSpeed": cruise_speed, "hoverSpeed": hover_speed,
+                    "plannedHomePosition": list(mission.home), "items": items},
+        "geoFence": {"version": 2, "circles": [], "polygons": []},
+        "rallyPoints": {"version": 2, "points": []},
+    }
+    return json.dumps(plan, indent=2)
+
+
+def plan_from_json(text: str) -> Mission:
+    """A Mission from a QGroundControl .plan document (SimpleItems only)."""
+    try:
+        plan = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise MissionFormatError(f".plan file is not JSON: {exc}") from None
+    if not isinstance(plan, dict) or plan.get("fileType") != "Plan":
+        raise MissionFormatError('not a QGroundControl plan (needs "fileType": "Plan")')
+    body = plan.get("mission")
+    if not isinstance(body, dict) or not isinstance(body.get("items"), list):
+        raise MissionFormatError('.plan has no "mission" with an "items" list')
+    home = body.get("plannedHomePosition") or [0.0, 0.0, 0.0]
+    if not (isinstance(home, list) and len(home) == 3):
+        raise MissionFormatError('"plannedHomePosition" must be [lat, lon, alt]')
+    home_t = tuple(float(v or 0.0) for v in home)
+    items = [MissionItem(0, MAV_CMD_NAV_WAYPOINT, MAV_FRAME_GLOBAL_INT, to_deg_e7(home_t[0]),
+                         to_deg_e7(home_t[1]), home_t[2])]
+    for n, raw in enumerate(body["items"]):
+        if not isinstance(raw, dict) or raw.get("type") != "SimpleItem":
+            kind = raw.get("complexItemType", raw.get("type")) if isinstance(raw, dict) else raw
+            raise MissionFormatError(f".plan item {n} is {kind!r}; only SimpleItem is supported")
+        params = raw.get("params")
+        if not isinstance(params, list) or len(params) != 7 or "command" not in raw:
+            raise MissionFormatError(f".plan item {n} needs a command and 7 params")
+        p = [math.nan if v is None else float(v) for v in params]
+        frame = int(raw.get("frame", MAV_FRAME_GLOBAL_RELATIVE_ALT))
+        global_frame = frame_family(frame) in (MAV_FRAME_GLOBAL, MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                                               MAV_FRAME_GLOBAL_TERRAIN_ALT)
+        x = to_deg_e7(p[4]) if global_frame else int(p[4])
+        y = to_deg_e7(p[5]) if global_frame else int(p[5])
+        items.append(MissionItem(len(items), int(raw["command"]), int_frame(frame), x, y,
+                                 0.0 if math.isnan(p[6]) else p[6], p[0], p[1], p[2], p[3],
+                                 int(bool(raw.get("autoContinue", True)))))
+    return Mission(items=items, home=home_t)
+
+
+def save_plan(mission: Mission, path: Path) -> None:
+    Path(path).write_text(plan_to_json(mission))
+
+
+def load_waypoint_file(path: Path, altitude: float, end_action: str = "land") -> Mission:
+    """A mission from a .plan file (kept as planned) or a JSON [lat, lon] list (built)."""
+    text = Path(path).read_text()
+    if Path(path).suffix == ".plan":
+        return plan_from_json(text)
+    return build_mission(waypoints_from_json(text), altitude, end_action)
+

@@ -1,0 +1,316 @@
+"""The MAVLink Mission Protocol, client side (https://mavlink.io/en/services/mission.html).
+
+Upload, download, clear and set-current over a pymavlink connection; no ROS, so the `bridge`
+node and the `drone-mission` CLI share it. Built to the spec and to ArduPilot's behaviour:
+- the vehicle pulls items: we answer MISSION_REQUEST_INT (PX4) and the older MISSION_REQUEST
+  (ArduPilot) alike with MISSION_ITEM_INT, in whatever order and as often as asked;
+- on silence we resend the last message (MISSION_COUNT, or the last item); we retransmit early
+  on a fast link (an RTT estimate) but only give up after the spec's budget, (retries + 1) x the
+  per-message (1.5 s) or per-item (250 ms) timeout since the last progress;
+- ArduPilot answers a duplicate item with MISSION_ACK MAV_MISSION_INVALID_SEQUENCE and keeps the
+  transfer open, so that ack is not fatal mid-upload; every other error ack fails by its name;
+- item 0 is home and ArduPilot overwrites it, so verification skips it.
+"""
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+os.environ.setdefault("MAVLINK20", "1")
+from pymavlink import mavutil  # noqa: E402  (MAVLINK20 must be set first)
+
+from drone_bridge.mission import MissionItem  # noqa: E402
+
+mavlink = mavutil.mavlink
+MISSION_TYPE_MISSION = mavlink.MAV_MISSION_TYPE_MISSION
+_RETRYABLE_RESULTS = {mavlink.MAV_MISSION_ERROR, mavlink.MAV_MISSION_INVALID_SEQUENCE,
+                      mavlink.MAV_MISSION_OPERATION_CANCELLED, mavlink.MAV_MISSION_DENIED}
+
+
+class MissionError(RuntimeError):
+    """A mission transfer failed; `retryable` says whether starting over may succeed."""
+
+    retryable = True
+    # Every item went out but the final ACCEPTED ack never came (it may have been lost):
+    # reading the mission back settles whether the upload in fact completed.
+    maybe_complete = False
+
+
+class MissionTimeout(MissionError):
+    """The vehicle went silent for longer than the retry budget."""
+
+
+class MissionRejected(MissionError):
+    """The vehicle answered with an error MISSION_ACK; `result` is its MAV_MISSION_RESULT."""
+
+    def __init__(self, result: int, during: str):
+        self.result = result
+        self.result_name = mission_result_name(result)
+        self.retryable = result in _RETRYABLE_RESULTS
+        super().__init__(f"{during}: vehicle answered {self.result_name}")
+
+
+class MissionMismatch(MissionError):
+    """The mission read back differs from the one uploaded."""
+
+
+def mission_result_name(result: int) -> str:
+    entry = mavlink.enums["MAV_MISSION_RESULT"].get(result)
+    return entry.name if entry else f"MAV_MISSION_RESULT({result})"
+
+
+@dataclass(frozen=True)
+class Timing:
+    """Spec defaults: 1.5 s per message, 250 ms per item, 5 retries."""
+
+    message_timeout: float = 1.5
+    item_timeout: float = 0.25
+    retries: int = 5
+    min_retransmit: float = 0.03  # never retransmit sooner than this, however fast the link
+
+
+@dataclass
+class TransferReport:
+    """What a transfer took: seconds, messages resent, requests seen by kind, duplicates."""
+
+    operation: str
+    items: int
+    seconds: float = 0.0
+    retransmissions: int = 0
+    duplicate_requests: int = 0
+    request_kinds: set[str] = field(default_factory=set)
+    tolerated_acks: list[str] = field(default_factory=list)
+    highest_request: int = -1  # upload: the highest item the vehicle asked for
+
+
+class _RttEstimator:
+    """Smoothed round-trip time (RFC 6298 style), to retransmit early on fast links."""
+
+    def __init__(self) -> None:
+        self.srtt: float | None = None
+        self.rttvar = 0.0
+
+    def sample(self, rtt: float) -> None:
+        if self.srtt is None:
+            self.srtt, self.rttvar = rtt, rtt / 2
+        else:
+            self.rttvar = 0.75 * self.rttvar + 0.25 * abs(self.srtt - rtt)
+            self.srtt = 0.875 * self.srtt + 0.125 * rtt
+
+    def timeout(self, floor: float, ceiling: float) -> float:
+        if self.srtt is None:
+            return ceiling
+        return max(floor, min(ceiling, self.srtt + 4 * self.rttvar + 0.01))
+
+
+class MissionClient:
+    """Mission transfers with one vehicle (target system/component) over a connection."""
+
+    def __init__(self, conn: mavutil.mavfile, target_system: int, target_component: int = 1,
+                 timing: Timing = Timing(), log: Callable[[str], None] | None = None):
+        self.conn = conn
+        self.target_system = target_system
+        self.target_component = target_component
+        self.timing = timing
+        self.log = log or (lambda text: None)
+        self._rtt = _RttEstimator()
+
+    # ---- plumbing ----
+    def _ours(self, msg) -> bool:
+        """From our vehicle, addressed to us (or broadcast), about the flight-plan mission."""
+        if msg.get_srcSystem() != self.target_system:
+            return False
+        target = getattr(msg, "target_system", 0)
+        if target not in (0, self.conn.mav.srcSystem):
+            return False
+        return getattr(msg, "mission_type", MISSION_TYPE_MISSION) == MISSION_TYPE_MISSION
+
+    def _recv(self, types: Sequence[str], deadline: float):
+        """The next of `types` from our vehicle before `deadline` (monotonic), else None."""
+        while True:
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return None
+            msg = self.conn.recv_match(type=list(types), blocking=True, timeout=remaining)
+            if msg is not None and self._ours(msg):
+                return msg
+
+    def _retransmit_after(self, base: float) -> float:
+        return self._rtt.timeout(self.timing.min_retransmit, base)
+
+    def _send_item(self, item: MissionItem) -> None:
+        self.conn.mav.mission_item_int_send(
+            self.target_system, self.target_component, item.seq, item.frame, item.command, 0,
+            item.autocontinue, item.param1, item.param2, item.param3, item.param4, item.x,
+            item.y, item.z, MISSION_TYPE_MISSION)
+
+    def _exchange(self, send: Callable[[], None], types: Sequence[str], base_timeout: float,
+                  accept: Callable[[object], bool], report: TransferReport, what: str):
+        """Send, then wait for an accepted reply; resend on silence within the budget."""
+        budget_end = time.monotonic() + (self.timing.retries + 1) * base_timeout
+        resent = False
+        while True:
+            sent_at = time.monotonic()
+            send()
+            wait_end = min(budget_end, sent_at + self._retransmit_after(base_timeout))
+            while (msg := self._recv(types, wait_end)) is not None:
+                if accept(msg):
+                    if not resent:  # Karn: only unambiguous round trips count
+                        self._rtt.sample(time.monotonic() - sent_at)
+                    return msg
+            if time.monotonic() >= budget_end:
+                raise MissionTimeout(f"{what}: no answer after {self.timing.retries} retries")
+            resent = True
+            report.retransmissions += 1
+
+    # ---- operations ----
+    def upload(self, items: Sequence[MissionItem]) -> TransferReport:
+        """Upload items (seq 0..n-1, item 0 = home) and wait for MISSION_ACK ACCEPTED."""
+        items = list(items)
+        if [item.seq for item in items] != list(range(len(items))):
+            raise ValueError("mission items must be numbered 0..n-1 in order")
+        report = TransferReport("upload", len(items))
+        start = time.monotonic()
+        try:
+            self._serve_requests(items, report)
+        except MissionError as exc:
+            exc.maybe_complete = bool(items) and report.highest_request == len(items) - 1
+            raise
+        report.seconds = time.monotonic() - start
+        return report
+
+    def _serve_requests(self, items: list[MissionItem], report: TransferReport) -> None:
+        """MISSION_COUNT, then answer every request until the vehicle accepts."""
+        count = len(items)
+
+        def send_count() -> None:
+            self.conn.mav.mission_count_send(self.target_system, self.target_component, count,
+                                             MISSION_TYPE_MISSION)
+
+        resend, timeout = send_count, self.timing.message_timeout
+        progress_at = sent_at = time.monotonic()
+        resent = False
+        send_count()
+        while True:
+            budget_end = progress_at + (self.timing.retries + 1) * timeout
+            msg = self._recv(("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"),
+                             min(budget_end, sent_at + self._retransmit_after(timeout)))
+            if msg is None:
+                if time.monotonic() >= budget_end:
+                    where = ("MISSION_COUNT" if report.highest_request < 0
+                             else f"item {report.highest_request}")
+                    raise MissionTimeout(f"upload: vehicle silent after {where} "
+                                         f"({report.retransmissions} resends)")
+                resend()
+                sent_at, resent = time.monotonic(), True
+                report.retransmissions += 1
+            elif msg.get_type() == "MISSION_ACK":
+                if msg.type == mavlink.MAV_MISSION_ACCEPTED:
+                    if count == 0 or report.highest_request == count - 1:
+                        return
+                    continue  # a stale ack from an earlier transfer
+                if msg.type == mavlink.MAV_MISSION_INVALID_SEQUENCE and report.highest_request >= 0:
+                    report.tolerated_acks.append(mission_result_name(msg.type))
+                    continue
+                raise MissionRejected(msg.type, "upload")
+            elif not 0 <= msg.seq < count:
+                self.log(f"upload: vehicle asked for item {msg.seq} of {count}; ignored")
+            else:
+                report.request_kinds.add(msg.get_type())
+                if msg.seq > report.highest_request:
+                    if msg.seq == report.highest_request + 1 and not resent:
+                        self._rtt.sample(time.monotonic() - sent_at)
+                    report.highest_request, progress_at = msg.seq, time.monotonic()
+                else:
+                    report.duplicate_requests += 1
+                item = items[msg.seq]
+                self._send_item(item)
+                sent_at, resent = time.monotonic(), False
+                resend, timeout = (lambda item=item: self._send_item(item)), self.timing.item_timeout
+
+    def download(self) -> tuple[list[MissionItem], TransferReport]:
+        """Read the vehicle's mission: MISSION_REQUEST_LIST, COUNT, one request per item."""
+        report = TransferReport("download", 0)
+        start = time.monotonic()
+        count_msg = self._exchange(
+            lambda: self.conn.mav.mission_request_list_send(
+                self.target_system, self.target_component, MISSION_TYPE_MISSION),
+            ("MISSION_COUNT",), self.timing.message_timeout, lambda m: True, report,
+            "download: MISSION_REQUEST_LIST")
+        report.items = count_msg.count
+        items = []
+        for seq in range(count_msg.count):
+            msg = self._exchange(
+                lambda seq=seq: self.conn.mav.mission_request_int_send(
+                    self.target_system, self.target_component, seq, MISSION_TYPE_MISSION),
+                ("MISSION_ITEM_INT", "MISSION_ITEM"), self.timing.item_timeout,
+                lambda m, seq=seq: m.seq == seq, report, f"download: item {seq}")
+            items.append(_item_from_message(msg))
+        self.conn.mav.mission_ack_send(self.target_system, self.target_component,
+                                       mavlink.MAV_MISSION_ACCEPTED, MISSION_TYPE_MISSION)
+        report.seconds = time.monotonic() - start
+        return items, report
+
+    def clear(self) -> None:
+        """MISSION_CLEAR_ALL, acknowledged."""
+        report = TransferReport("clear", 0)
+        ack = self._exchange(
+            lambda: self.conn.mav.mission_clear_all_send(
+                self.target_system, self.target_component, MISSION_TYPE_MISSION),
+            ("MISSION_ACK",), self.timing.message_timeout, lambda m: True, report, "clear")
+        if ack.type != mavlink.MAV_MISSION_ACCEPTED:
+            raise MissionRejected(ack.type, "clear")
+
+    def set_current(self, seq: int) -> None:
+        """MISSION_SET_CURRENT, confirmed by a MISSION_CURRENT carrying `seq`."""
+        report = TransferReport("set current", 0)
+        self._exchange(
+            lambda: self.conn.mav.mission_set_current_send(
+                self.target_system, self.target_component, seq),
+            ("MISSION_CURRENT",), self.timing.message_timeout, lambda m: m.seq == seq, report,
+            f"set current {seq}")
+
+    def verify(self, items: Sequence[MissionItem]) -> TransferReport:
+        """Download and compare with what was uploaded (home, item 0, is the vehicle's)."""
+        stored, report = self.download()
+        if len(stored) != len(items):
+            raise MissionMismatch(f"verify: vehicle holds {len(stored)} items, "
+                                  f"uploaded {len(items)}")
+        for sent, got in zip(items[1:], stored[1:]):
+            if not sent.same_as(got):
+                raise MissionMismatch(f"verify: item {sent.seq} reads back as {got}, "
+                                      f"uploaded {sent}")
+        return report
+
+    def upload_verified(self, items: Sequence[MissionItem], attempts: int = 3
+                        ) -> list[TransferReport]:
+        """Upload and verify, starting over (up to `attempts` times) on retryable failures,
+        e.g. a vehicle that rebooted mid-transfer. Raises the last MissionError."""
+        reports: list[TransferReport] = []
+        for attempt in range(1, attempts + 1):
+            try:
+                try:
+                    reports.append(self.upload(items))
+                except MissionError as exc:
+                    if not exc.maybe_complete:
+                        raise
+                    self.log(f"upload: {exc}; every item was sent, reading the mission back")
+                reports.append(self.verify(items))
+                return reports
+            except MissionError as exc:
+                self.log(f"mission upload attempt {attempt}/{attempts} failed: {exc}")
+                if not exc.retryable or attempt == attempts:
+                    raise
+        raise AssertionError("unreachable")
+
+
+def _item_from_message(msg) -> MissionItem:
+    """A MissionItem from MISSION_ITEM_INT, or from the float MISSION_ITEM (degrees)."""
+    if msg.get_type() == "MISSION_ITEM":
+        x, y = int(round(msg.x * 1e7)), int(round(msg.y * 1e7))
+    else:
+        x, y = msg.x, msg.y
+    return MissionItem(msg.seq, msg.command, msg.frame, x, y, msg.z, msg.param1, msg.param2,
+                       msg.param3, msg.param4, msg.autocontinue)
