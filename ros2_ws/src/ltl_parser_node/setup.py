@@ -21,6 +21,8 @@ setup(
             'ltl-parse = ltl_parser_node.cli:main',
             'ltl-train = ltl_parser_node.train:main',
             'ltl-eval = ltl_parser_node.evaluate:main',
+            'ltl-baseline = ltl_parser_node.baseline:main',
+            'ltl-annotate = ltl_parser_node.annotate:main',
         ],
     },
 )

@@ -12,7 +12,7 @@ import json
 import unicodedata
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Mapping, Protocol, Sequence
+from typing import Mapping, Protocol, Sequence
 
 from ltl_parser_node.text import LandmarkMatcher, words
 from ltl_planner_node import ltl
@@ -138,14 +138,14 @@ def envelope_id(raw: str, default_id: str) -> str:
         candidate, bool) else default_id
 
 
-def check_text(text: str) -> str:
+def check_text(text: str, max_chars: int = MAX_INSTRUCTION_CHARS) -> str:
     """The stripped text, or InstructionError: empty, too long, or holding control characters."""
     stripped = text.strip()
     if not stripped:
         raise InstructionError("empty instruction: say where to fly, e.g. 'go to <landmark>'")
-    if len(text) > MAX_INSTRUCTION_CHARS:
+    if len(text) > max_chars:
         raise InstructionError(f"instruction too long: {len(text)} characters "
-                               f"(at most {MAX_INSTRUCTION_CHARS})")
+                               f"(at most {max_chars})")
     bad = sorted({f"U+{ord(ch):04X}" for ch in stripped
                   if unicodedata.category(ch) in ("Cc", "Cf", "Cs", "Co", "Cn")})
     if bad:
@@ -155,18 +155,33 @@ def check_text(text: str) -> str:
 
 # --------------------------------------------------------------------------- landmark mentions
 
-def landmark_matcher(environment=None, propositions: Iterable[str] = ()) -> LandmarkMatcher:
-    """The fuzzy finder of landmark mentions (any case, articles, small typos, partial names):
-    from an Environment's names and aliases, else from propositions spelled out as words."""
-    if environment is not None:
-        return LandmarkMatcher.from_landmarks((lm.proposition, (lm.name, *lm.aliases))
-                                              for lm in environment.landmarks)
-    return LandmarkMatcher({p: [p[len(ltl.PROPOSITION_PREFIX):].replace("_", " ")]
-                            for p in propositions if ltl.is_proposition(p)})
+def environment_landmarks(environment) -> dict[str, list[str]]:
+    """{proposition: [name, alias, ...]} of an osm_map_server Environment."""
+    return {lm.proposition: [lm.name, *lm.aliases] for lm in environment.landmarks}
+
+
+def parser_landmarks(parser: Parser) -> dict[str, list[str]]:
+    """{proposition: [name, ...]} a loaded parser knows: the seq2seq vocabulary's landmark
+    names, or the baseline's landmark classes."""
+    vocab = getattr(parser, "vocab", None)
+    if vocab is not None:
+        return {p: list(names) for p, names in vocab.landmarks.items()}
+    return {lm["proposition"]: [lm["name"]] for lm in getattr(parser, "landmarks", ())}
+
+
+def merge_landmarks(*tables: Mapping[str, Sequence[str]]) -> dict[str, list[str]]:
+    """One {proposition: names} table, names de-duplicated, first table's names first."""
+    merged: dict[str, list[str]] = {}
+    for table in tables:
+        for prop, names in table.items():
+            merged.setdefault(prop, [])
+            merged[prop] += [n for n in names if n not in merged[prop]]
+    return merged
 
 
 def mentioned_landmarks(text: str, matcher: LandmarkMatcher) -> list[str]:
-    """Propositions of the landmarks the text names, in order of first mention."""
+    """Propositions of the landmarks the text names (any case, articles, small typos, partial
+    names), in order of first mention."""
     return list(dict.fromkeys(m.proposition for m in matcher.find(words(text))))
 
 
@@ -175,18 +190,23 @@ def mentioned_landmarks(text: str, matcher: LandmarkMatcher) -> list[str]:
 class InstructionService:
     """Raw instruction -> result dict, for the node and the CLI alike.
 
-    Holds the parser, or the reason there is none (then every answer is that error), the
-    landmark matcher for the mention check, and the names for read-back and grounding.
+    Holds the parser, or the reason there is none (then every answer is that error), and the
+    landmark names ({proposition: [name, alias, ...]}): the first name is used for read-back and
+    grounding, all of them to check that an instruction mentions a known landmark at all.
     """
 
-    def __init__(self, parser: Parser | None, matcher: LandmarkMatcher, names: Mapping[str, str],
-                 *, beam: int = DEFAULT_BEAM, load_error: str | None = None):
+    def __init__(self, parser: Parser | None, landmarks: Mapping[str, Sequence[str]], *,
+                 beam: int = DEFAULT_BEAM, max_chars: int = MAX_INSTRUCTION_CHARS,
+                 load_error: str | None = None):
         if parser is None and load_error is None:
             raise ValueError("an InstructionService needs a parser or the reason it has none")
+        if not 1 <= max_chars <= MAX_INSTRUCTION_CHARS:
+            raise ValueError(f"max_chars must be in 1..{MAX_INSTRUCTION_CHARS}, got {max_chars}")
         self.parser = parser
-        self.matcher = matcher
-        self.names = dict(names)
+        self.names = {p: names[0] for p, names in landmarks.items() if names}
+        self.matcher = LandmarkMatcher(landmarks)
         self.beam = beam
+        self.max_chars = max_chars
         self.load_error = load_error
         self._count = 0
         takes_beam = parser is not None and "beam" in inspect.signature(parser.parse).parameters
@@ -195,25 +215,24 @@ class InstructionService:
     @classmethod
     def unavailable(cls, reason: str) -> "InstructionService":
         """A service that answers every instruction with ``reason`` (e.g. no environment)."""
-        return cls(None, LandmarkMatcher({}), {}, load_error=reason)
+        return cls(None, {}, load_error=reason)
 
     @classmethod
-    def load(cls, model_dir: Path, environment=None, *,
-             beam: int = DEFAULT_BEAM) -> "InstructionService":
+    def load(cls, model_dir: Path, environment=None, *, beam: int = DEFAULT_BEAM,
+             max_chars: int = MAX_INSTRUCTION_CHARS) -> "InstructionService":
         """Load the model in ``model_dir``; a failure is kept as the error every answer gives.
 
-        ``environment`` (an osm_map_server Environment) supplies landmark names and aliases;
-        without it they are spelled out from the model's output propositions.
+        ``environment`` (an osm_map_server Environment) supplies landmark names and aliases
+        besides those the model knows.
         """
         from ltl_parser_node.evaluate import load_any_parser
         try:
             parser = load_any_parser(Path(model_dir))
         except Exception as exc:  # whatever stops a model loading is reported, never fatal
             return cls.unavailable(f"model {model_dir} failed to load: {exc}")
-        if environment is not None:
-            return cls(parser, landmark_matcher(environment), environment.names, beam=beam)
-        return cls(parser, landmark_matcher(propositions=model_propositions(parser)), {},
-                   beam=beam)
+        known = environment_landmarks(environment) if environment is not None else {}
+        return cls(parser, merge_landmarks(known, parser_landmarks(parser)), beam=beam,
+                   max_chars=max_chars)
 
     def next_id(self) -> str:
         self._count += 1
@@ -232,11 +251,11 @@ class InstructionService:
             return error_result(instruction.id, instruction.text, str(exc))
 
     def _parse(self, instruction: Instruction) -> dict:
-        text = check_text(instruction.text)
+        text = check_text(instruction.text, self.max_chars)
         if self.parser is None:
             raise InstructionError(self.load_error or "no model loaded")
         if not mentioned_landmarks(text, self.matcher):
-            known = ", ".join(sorted(self.names.get(p, p) for p in self.matcher.propositions))
+            known = ", ".join(sorted(self.names.values()))
             raise InstructionError(f"no known landmark mentioned (known landmarks: {known})")
         try:
             candidates = self.parser.parse(text, **self._parse_options)
@@ -245,8 +264,3 @@ class InstructionService:
         if not candidates:
             raise InstructionError("the parser found no formula for this instruction")
         return parse_result(instruction.id, instruction.text, candidates, self.names)
-
-
-def model_propositions(parser: Parser) -> list[str]:
-    """The propositions a loaded parser can output (its output vocabulary's landmarks)."""
-    return sorted(p for p in getattr(parser, "propositions", ()) if ltl.is_proposition(p))

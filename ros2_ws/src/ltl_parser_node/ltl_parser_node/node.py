@@ -14,8 +14,9 @@ from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from std_msgs.msg import String
 
-from ltl_parser_node.interfaces import (DEFAULT_BEAM, INSTRUCTION_TOPIC, RESULT_TOPIC, TASK_TOPIC,
-                                        InstructionService, result_to_json)
+from ltl_parser_node.interfaces import (DEFAULT_BEAM, INSTRUCTION_TOPIC, MAX_INSTRUCTION_CHARS,
+                                        RESULT_TOPIC, TASK_TOPIC, InstructionService,
+                                        result_to_json)
 
 MODELS_DIR = Path(__file__).resolve().parents[4] / "models"
 """The repository's models/ folder: one trained parser per environment (models/<environment>)."""
@@ -23,7 +24,8 @@ MAX_BEAM = 100
 QUEUE_DEPTH = 10
 
 
-def load_service(environment: str, model_dir: str, beam: int) -> InstructionService:
+def load_service(environment: str, model_dir: str, beam: int,
+                 max_chars: int) -> InstructionService:
     """The environment and its model; a failure of either becomes the answer to every request."""
     from osm_map_server.environment import MapError, load_environment
     try:
@@ -31,7 +33,7 @@ def load_service(environment: str, model_dir: str, beam: int) -> InstructionServ
     except MapError as exc:
         return InstructionService.unavailable(f"environment {environment!r} failed to load: {exc}")
     directory = Path(model_dir) if model_dir else MODELS_DIR / env.name
-    return InstructionService.load(directory, env, beam=beam)
+    return InstructionService.load(directory, env, beam=beam, max_chars=max_chars)
 
 
 class ParserNode(Node):
@@ -53,7 +55,14 @@ class ParserNode(Node):
                 description="Beam width of the type-constrained decoder (also the n-best size)",
                 integer_range=[IntegerRange(from_value=1, to_value=MAX_BEAM, step=1)],
                 read_only=True)).value
-        self.service = load_service(environment, model_dir, beam)
+        max_chars = self.declare_parameter(
+            "max_instruction_chars", MAX_INSTRUCTION_CHARS, ParameterDescriptor(
+                description="Longest instruction accepted, in characters; longer ones get an "
+                            "error result",
+                integer_range=[IntegerRange(from_value=1, to_value=MAX_INSTRUCTION_CHARS,
+                                            step=1)],
+                read_only=True)).value
+        self.service = load_service(environment, model_dir, beam, max_chars)
         if self.service.load_error:
             self.get_logger().error(f"{self.service.load_error}; every instruction will get "
                                     "this error")

@@ -1,0 +1,387 @@
+"""Synthetic annotators: simulated trajectories described in varied English, in the paper's format.
+
+The embedded ``helsinki`` environment has no human instructions, so this writes them the way the
+paper's annotators did: each simulated trajectory gets an *intent* (where it starts, the
+landmarks it visits in order, a landmark it keeps away from) and several utterances phrasing that
+intent (orderings, before/after reversals, directions and filler, avoid clauses, names with or
+without articles, English or local names, small typos and case changes).
+
+Two disjoint template sets, ``A`` for training and ``B`` held out, measure how well a parser
+generalises to phrasings it never saw. The output is what ``ltl-train`` and ``ltl-eval`` read:
+landmarks.json, train.tsv and paths.json. No formula is written: the intent's formula is only used
+here to make the alternative path one the instruction excludes, which is the weak signal that
+teaches avoidance (a trajectory that avoids X satisfies the formula with or without "avoid X";
+only a path through X tells them apart).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import random
+import re
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+from ltl_planner_node import ltl
+from ltl_parser_node.data import TSV_COLUMNS
+
+UTTERANCES_PER_TRAJECTORY = 3
+
+
+@dataclass(frozen=True)
+class TemplateSet:
+    """The phrasings of one annotator population. Slots: {start}, {place}, {a}, {b}, {x},
+    {dir} (a compass heading with its trailing space, or empty)."""
+
+    name: str
+    openers: tuple[str, ...]        # filler that opens the utterance
+    starts: tuple[str, ...]         # the starting landmark, said first
+    firsts: tuple[str, ...]         # the first move
+    thens: tuple[str, ...]          # each later move, appended to the previous one
+    reversals: tuple[str, ...]      # two visits said back to front: {b} after {a}
+    avoids_before: tuple[str, ...]  # an avoid clause that opens the instruction
+    avoids_after: tuple[str, ...]   # an avoid clause appended at the end
+    closers: tuple[str, ...]        # filler and punctuation that close it
+    heading: str                    # how a compass direction is said: "{d} "
+
+    def all_templates(self) -> frozenset[str]:
+        return frozenset(self.openers + self.starts + self.firsts + self.thens + self.reversals
+                         + self.avoids_before + self.avoids_after + self.closers
+                         + (self.heading,)) - {""}
+
+
+TEMPLATES: dict[str, TemplateSet] = {
+    "A": TemplateSet(
+        name="A",
+        openers=("", "", "Please", "Drone,", "Okay,"),
+        starts=("From {start},", "Starting at {start},", "Take off from {start} and",
+                "Leave {start} and", "Begin at {start},"),
+        firsts=("go {dir}to {place}", "fly {dir}to {place}", "head {dir}to {place}",
+                "make your way to {place}", "proceed {dir}to {place}"),
+        thens=(", then go to {place}", " and then {place}", ", then fly {dir}to {place}",
+               ", after that head to {place}", " and continue to {place}"),
+        reversals=("visit {b} after {a}", "go to {b} after you have been to {a}",
+                   "reach {b}, but only after {a}"),
+        avoids_before=("Avoid {x}.", "Never fly over {x}.", "Keeping away from {x},"),
+        avoids_after=(", and avoid {x}", " while avoiding {x}", ", never fly over {x}",
+                      ". Do not go near {x}", " but stay away from {x}"),
+        closers=(".", ".", " please.", " and land there.", ", thanks."),
+        heading="{d} ",
+    ),
+    "B": TemplateSet(
+        name="B",
+        openers=("", "", "Hey drone,", "Alright,", "Now"),
+        starts=("Departing {start},", "Once you are at {start},", "You start at {start};",
+                "Lifting off at {start},"),
+        firsts=("travel {dir}to {place}", "navigate to {place}", "move {dir}towards {place}",
+                "get to {place}"),
+        thens=("; next, {place}", ", followed by {place}", ", and afterwards travel to {place}",
+               ", subsequently {place}"),
+        reversals=("get to {b}, but visit {a} before that", "before heading to {b}, stop at {a}",
+                   "end at {b} once {a} has been visited"),
+        avoids_before=("Stay out of {x} at all times.", "Without ever touching {x},"),
+        avoids_after=(", keeping clear of {x}", ", without passing {x}",
+                      " and make sure you never enter {x}", ", steering clear of {x}"),
+        closers=(" and stop.", " and hover there.", "!", "; that is all."),
+        heading="{d}wards ",
+    ),
+}
+
+_COMPASS = ("east", "northeast", "north", "northwest", "west", "southwest", "south", "southeast")
+P_START, P_MIDDLE, P_AVOID, P_REVERSAL = 0.5, 0.5, 0.25, 0.35
+P_HEADING, P_ALIAS, P_ARTICLE, P_NAME_CASE, P_LOWER, P_TYPO = 0.35, 0.3, 0.35, 0.1, 0.1, 0.1
+_NEAR_CANDIDATES = 3  # avoid one of the few landmarks nearest the trajectory
+
+
+@dataclass(frozen=True)
+class Intent:
+    """What an instruction asks: start here, visit these in order (the last is the goal), and
+    never enter one landmark."""
+
+    start: str | None
+    waypoints: tuple[str, ...]
+    avoid: str | None = None
+
+    def formula(self) -> ltl.Formula:
+        """start & F(w1 & F(w2 & ... F goal)) & G !avoid, as in the paper's examples."""
+        body: ltl.Formula = ("F", ltl.proposition(self.waypoints[-1]))
+        for name in reversed(self.waypoints[:-1]):
+            body = ("F", ("&", ltl.proposition(name), body))
+        if self.start is not None:
+            body = ("&", ltl.proposition(self.start), body)
+        if self.avoid is not None:
+            body = ("&", body, ("G", ("!", ltl.proposition(self.avoid))))
+        return body
+
+    def landmarks(self) -> tuple[str, ...]:
+        """Every landmark the instruction names."""
+        named = ((self.start,) if self.start else ()) + self.waypoints
+        return named + ((self.avoid,) if self.avoid else ())
+
+
+@dataclass(frozen=True)
+class Annotation:
+    """One trajectory (landmark names in visiting order), the alternative the instruction
+    excludes, the intent and its utterances."""
+
+    path: tuple[str, ...]
+    alt_path: tuple[str, ...]
+    intent: Intent
+    utterances: tuple[str, ...]
+
+
+def trace(names: Sequence[str]) -> list[set[str]]:
+    """The states of a landmark sequence: one proposition true at each."""
+    return [{ltl.proposition(n)} for n in names]
+
+
+# --------------------------------------------------------------------------- intents
+
+def choose_intent(rng: random.Random, path: Sequence[str], alt: Sequence[str],
+                  near: Sequence[str]) -> tuple[Intent, tuple[str, ...]] | None:
+    """An intent the path satisfies and the alternative path violates, and that alternative
+    (None when no intent tells them apart, e.g. the alternative is the path itself).
+
+    ``near`` are landmarks off the path, nearest first, for avoid clauses when the alternative
+    passes none. Then the alternative becomes the path with a detour through the avoided one.
+    """
+    start = path[0] if rng.random() < P_START else None
+    middle = tuple(n for n in path[1:-1] if rng.random() < P_MIDDLE)
+    off_path = [n for n in alt if n not in path]
+    avoid = None
+    if rng.random() < P_AVOID and (off_path or near):
+        avoid = rng.choice(off_path) if off_path else rng.choice(list(near[:_NEAR_CANDIDATES]))
+        if avoid not in alt:
+            alt = tuple(path[:-1]) + (avoid, path[-1])
+    intent = Intent(start, middle + (path[-1],), avoid)
+    for strengthen in (_name_skipped_visit, _avoid_passed_landmark, _name_every_visit):
+        if not ltl.accepts(intent.formula(), trace(alt)):
+            return intent, tuple(alt)
+        intent = strengthen(intent, path, alt)
+    return (intent, tuple(alt)) if not ltl.accepts(intent.formula(), trace(alt)) else None
+
+
+def _name_skipped_visit(intent: Intent, path: Sequence[str], alt: Sequence[str]) -> Intent:
+    """Also name the first visited landmark that the alternative skips."""
+    skipped = [n for n in path[1:-1] if n not in alt][:1]
+    named = set(intent.waypoints) | set(skipped)
+    return Intent(intent.start, tuple(n for n in path[1:-1] if n in named) + (path[-1],),
+                  intent.avoid)
+
+
+def _avoid_passed_landmark(intent: Intent, path: Sequence[str], alt: Sequence[str]) -> Intent:
+    """Avoid a landmark the alternative passes and the path does not (if it has none yet)."""
+    off_path = [n for n in alt if n not in path]
+    if intent.avoid is not None or not off_path:
+        return intent
+    return Intent(intent.start, intent.waypoints, off_path[0])
+
+
+def _name_every_visit(intent: Intent, path: Sequence[str], alt: Sequence[str]) -> Intent:
+    """Name every landmark of the path in order."""
+    return Intent(intent.start, tuple(path[1:]), intent.avoid)
+
+
+# --------------------------------------------------------------------------- phrasing
+
+class Phraser:
+    """Renders intents with one template set; all randomness comes from the given rng."""
+
+    def __init__(self, templates: TemplateSet, variants: dict[str, tuple[str, ...]],
+                 positions: dict[str, tuple[float, float]]):
+        self.t = templates
+        self.variants = variants  # landmark name -> spoken_names(), the usual one first
+        self.positions = positions
+
+    def utterance(self, rng: random.Random, intent: Intent) -> str:
+        t = self.t
+        parts = [rng.choice(t.openers)]
+        avoid_first = intent.avoid is not None and rng.random() < 0.4
+        if avoid_first:
+            parts.append(rng.choice(t.avoids_before).format(x=self.name(rng, intent.avoid)))
+        if intent.start is not None:
+            parts.append(rng.choice(t.starts).format(start=self.name(rng, intent.start)))
+        parts.append(self.moves(rng, intent))
+        if intent.avoid is not None and not avoid_first:
+            parts[-1] += rng.choice(t.avoids_after).format(x=self.name(rng, intent.avoid))
+        parts[-1] += rng.choice(t.closers)
+        text = sentence_case([p for p in parts if p])
+        return text.lower() if rng.random() < P_LOWER else text
+
+    def moves(self, rng: random.Random, intent: Intent) -> str:
+        """The visits in order, or (for two) back to front with before/after."""
+        stops = intent.waypoints
+        previous = [intent.start] if intent.start else []
+        if len(stops) == 2 and rng.random() < P_REVERSAL:
+            return rng.choice(self.t.reversals).format(a=self.name(rng, stops[0]),
+                                                       b=self.name(rng, stops[1]))
+        text = ""
+        for i, stop in enumerate(stops):
+            template = rng.choice(self.t.firsts if i == 0 else self.t.thens)
+            heading = self.heading(rng, (previous or [None])[-1], stop)
+            text += template.format(place=self.name(rng, stop), dir=heading)
+            previous.append(stop)
+        return text
+
+    def heading(self, rng: random.Random, origin: str | None, target: str) -> str:
+        """A compass direction from origin to target (sometimes), said the template set's way."""
+        if origin is None or rng.random() >= P_HEADING:
+            return ""
+        (e0, n0), (e1, n1) = self.positions[origin], self.positions[target]
+        octant = round(math.atan2(n1 - n0, e1 - e0) / (math.pi / 4)) % 8
+        return self.t.heading.format(d=_COMPASS[octant])
+
+    def name(self, rng: random.Random, landmark: str) -> str:
+        """A landmark as people write it: a usual or other name, article or not, case, typo."""
+        usual, *others = self.variants[landmark]
+        said = rng.choice(others) if others and rng.random() < P_ALIAS else usual
+        if rng.random() < P_TYPO:
+            said = typo(rng, said)
+        if rng.random() < P_NAME_CASE:
+            said = said.lower()
+        if said.lower().startswith("the "):
+            return said[4:] if rng.random() < P_ARTICLE else said
+        return "the " + said if rng.random() < P_ARTICLE else said
+
+
+def spoken_names(name: str, aliases: Sequence[str]) -> tuple[str, ...]:
+    """Ways to write a landmark, the usual one first: the name without a parenthetical, the
+    whole name, the parenthetical itself, and each local name ('A / B' is two names)."""
+    bare = re.sub(r"\s*\([^)]*\)", "", name).strip() or name
+    inner = re.findall(r"\(([^)]*)\)", name)
+    parts = [part.strip() for alias in aliases for part in alias.split("/")]
+    return tuple(dict.fromkeys(n for n in (bare, name, *inner, *parts) if n))
+
+
+def sentence_case(parts: Sequence[str]) -> str:
+    """Join clauses with spaces, each starting upper-case after a full stop (and at the very
+    start), lower-case otherwise ('Please' + 'Take off ...' -> 'Please take off ...')."""
+    text = ""
+    for part in parts:
+        opens_sentence = not text or text.rstrip()[-1] in ".!?"
+        head = part[0].upper() if opens_sentence else part[0].lower()
+        text = f"{text} {head}{part[1:]}" if text else head + part[1:]
+    return text
+
+
+def typo(rng: random.Random, name: str) -> str:
+    """One small slip in one long word: two letters swapped, one dropped or one doubled."""
+    words = name.split(" ")
+    long_words = [i for i, w in enumerate(words) if len(w) >= 6 and w.isalpha()]
+    if not long_words:
+        return name
+    i = rng.choice(long_words)
+    w = words[i]
+    k = rng.randrange(1, len(w) - 2)
+    slip = rng.choice(("swap", "drop", "double"))
+    if slip == "swap":
+        w = w[:k] + w[k + 1] + w[k] + w[k + 2:]
+    elif slip == "drop":
+        w = w[:k] + w[k + 1:]
+    else:
+        w = w[:k] + w[k] + w[k:]
+    words[i] = w
+    return " ".join(words)
+
+
+# --------------------------------------------------------------------------- annotating an env
+
+def annotate(env, n: int, seed: int, templates: str,
+             per_trajectory: int = UTTERANCES_PER_TRAJECTORY) -> list[Annotation]:
+    """Describe ``n`` simulated trajectories of an Environment with one template set."""
+    from osm_map_server.trajectories import simulate
+    if templates not in TEMPLATES:
+        raise ValueError(f"unknown template set {templates!r} (choose from {sorted(TEMPLATES)})")
+    positions = {lm.name: env.frame.to_enu(lm.lat, lm.lon)[:2] for lm in env.landmarks}
+    variants = {lm.name: spoken_names(lm.name, lm.aliases) for lm in env.landmarks}
+    phraser = Phraser(TEMPLATES[templates], variants, positions)
+    rng = random.Random(f"{seed}:{templates}")
+    annotations = []
+    for trajectory in simulate(env, n, seed):
+        path = _collapse(trajectory.landmarks)
+        alt = _collapse(trajectory.alt_landmarks)
+        if len(path) < 2:
+            continue
+        near = _nearest_off_path(path, positions)
+        chosen = choose_intent(rng, path, alt, near)
+        if chosen is None:
+            continue
+        intent, alt = chosen
+        utterances = tuple(phraser.utterance(rng, intent) for _ in range(per_trajectory))
+        annotations.append(Annotation(path, alt, intent, utterances))
+    return annotations
+
+
+def _collapse(names: Sequence[str]) -> tuple[str, ...]:
+    """Landmark names in order with consecutive repeats removed."""
+    return tuple(n for i, n in enumerate(names) if i == 0 or names[i - 1] != n)
+
+
+def _nearest_off_path(path: Sequence[str],
+                      positions: dict[str, tuple[float, float]]) -> list[str]:
+    """Landmarks not on the path, nearest to it first."""
+    def distance(name: str) -> float:
+        e, n = positions[name]
+        return min(math.hypot(e - positions[p][0], n - positions[p][1]) for p in path)
+    return sorted((name for name in positions if name not in path), key=distance)
+
+
+def write_dataset(env, annotations: Sequence[Annotation], out: Path) -> None:
+    """landmarks.json, train.tsv and paths.json in the paper's format (ids = landmark index)."""
+    out.mkdir(parents=True, exist_ok=True)
+    ids = {lm.name: i for i, lm in enumerate(env.landmarks)}
+    landmarks = {
+        "city": env.name, "map_name": env.name, "env": env.name,
+        "landmarks": [{"id": i, "name": lm.name, "lat": lm.lat, "lon": lm.lon,
+                       "aliases": list(lm.aliases)} for i, lm in enumerate(env.landmarks)],
+    }
+    (out / "landmarks.json").write_text(json.dumps(landmarks, indent=1, ensure_ascii=False) + "\n",
+                                        encoding="utf-8")
+    rows = ["\t".join(TSV_COLUMNS)]
+    paths = {}
+    for k, a in enumerate(annotations):
+        key = f"path_{k}.png"
+        path_ids = [ids[n] for n in a.path]
+        paths[key] = {"start": path_ids[0], "end": path_ids[-1], "path": path_ids,
+                      "alt_path": [ids[n] for n in a.alt_path]}
+        for utterance in a.utterances:
+            rows.append("\t".join((env.name, utterance, "|".join(a.path),
+                                   "|".join(map(str, path_ids)), key)))
+    (out / "train.tsv").write_text("\n".join(rows) + "\n", encoding="utf-8")
+    (out / "paths.json").write_text(json.dumps(paths, indent=1) + "\n", encoding="utf-8")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """ltl-annotate --env helsinki --n N --seed S --templates A|B --out DIR"""
+    parser = argparse.ArgumentParser(prog="ltl-annotate", description=__doc__.splitlines()[0])
+    parser.add_argument("--env", default="helsinki", help="environment (registry name or file)")
+    parser.add_argument("--n", type=int, default=300, help="trajectories to simulate")
+    parser.add_argument("--seed", type=int, default=0, help="seed of simulation and phrasing")
+    parser.add_argument("--templates", choices=sorted(TEMPLATES), default="A",
+                        help="template set: A for training, B held out")
+    parser.add_argument("--per-trajectory", type=int, default=UTTERANCES_PER_TRAJECTORY,
+                        help="utterances per trajectory")
+    parser.add_argument("--out", type=Path, required=True, help="output directory")
+    args = parser.parse_args(argv)
+    if args.n < 1 or args.per_trajectory < 1:
+        parser.error("--n and --per-trajectory must be at least 1")
+    from osm_map_server.environment import MapError, load_environment
+    try:
+        env = load_environment(args.env)
+    except MapError as exc:
+        print(f"ltl-annotate: {exc}", file=sys.stderr)
+        return 2
+    annotations = annotate(env, args.n, args.seed, args.templates, args.per_trajectory)
+    write_dataset(env, annotations, args.out)
+    avoiding = sum(a.intent.avoid is not None for a in annotations)
+    print(f"ltl-annotate: {len(annotations)} trajectories, "
+          f"{sum(len(a.utterances) for a in annotations)} utterances ({avoiding} trajectories "
+          f"with an avoid clause), template set {args.templates} -> {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
