@@ -227,7 +227,7 @@ def _region(params: dict[str, Any]) -> shapely.Polygon:
 def _osm_environment(name: str, path: Path, params: dict[str, Any]) -> Environment:
     if params["center"] is None or params["radius"] is None:
         raise MapError(f"OSM file {path} needs a centre and a radius (center=(lat, lon), "
-                       "radius=metres; --center LAT,LON --radius M on the command line)")
+                       "radius=metres)")
     frame = LocalFrame(*params["center"])
     region = _region(params)
     minx, miny, maxx, maxy = region.buffer(50).bounds
