@@ -1,0 +1,88 @@
+"""ltl-plan: the cheapest flight on an environment's cell graph for a postfix LTL task, no ROS.
+
+    ltl-plan --env cambridge --formula "at_mit_museum at_middlesex_lounge F & at_bytes ! G &"
+
+prints the formula in infix, the start, the landmark sequence, the cells and the cost in metres
+(``--json``: the same as one JSON object). The start is a landmark (name, alias, proposition or
+the paper's id), else the environment's home cell. Exit status 0 with a plan; 1 when there is
+none or the input is bad, with the reason on stderr.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any, Sequence
+
+from osm_map_server.environment import Environment, MapError, load_environment
+
+from . import ltl
+from .planner import DEFAULT_MAX_EXPANSIONS, PlanningError, as_formula, plan
+
+
+def plan_task(env: Environment, postfix: str, start: str | None,
+              max_expansions: int = DEFAULT_MAX_EXPANSIONS) -> dict[str, Any]:
+    """Plan a task on an environment: the plan as a dict, or raise PlanningError."""
+    formula = as_formula(postfix)
+    if start is None:
+        start_cell = env.home_cell
+    else:
+        try:
+            start_cell = env.landmark(start).cell
+        except KeyError as err:
+            raise PlanningError(f"start: {err.args[0]}") from None
+    found = plan(env.graph, formula, start_cell, max_expansions=max_expansions)
+    return {"env": env.name, "postfix": ltl.to_postfix(formula), "infix": ltl.to_infix(formula),
+            "readback": ltl.describe(formula, env.names), "start": start_cell,
+            "landmarks": found.landmarks, "propositions": found.propositions,
+            "cells": found.cells, "cost": round(found.cost, 3), "error": None}
+
+
+def format_plan(result: dict[str, Any], env: Environment) -> str:
+    """A plan as text for a terminal."""
+    start_name = env.graph.nodes[result["start"]].get("landmark")
+    start = f"cell {result['start']}" + (f" ({start_name})" if start_name else "")
+    return "\n".join([
+        f"formula:   {result['infix']}",
+        f"read-back: {result['readback']}",
+        f"start:     {start}",
+        f"landmarks: {' -> '.join(result['landmarks']) or '(none)'}",
+        f"cells:     {' '.join(map(str, result['cells']))}",
+        f"cost:      {result['cost']:.1f} m over {len(result['cells']) - 1} moves",
+    ])
+
+
+def _center(text: str) -> tuple[float, float]:
+    try:
+        lat, lon = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected LAT,LON, got {text!r}") from None
+    return lat, lon
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="ltl-plan", description=__doc__.splitlines()[0])
+    parser.add_argument("--env", required=True,
+                        help="environment: registry name, .osm/.osm.pbf file or landmarks.json")
+    parser.add_argument("--formula", required=True, help="the task, postfix LTL")
+    parser.add_argument("--start", help="start landmark or proposition (default: home cell)")
+    parser.add_argument("--json", action="store_true", help="print the plan as JSON")
+    parser.add_argument("--center", type=_center, help="LAT,LON of an OSM file's region")
+    parser.add_argument("--radius", type=float, help="metres, an OSM file's region")
+    parser.add_argument("--max-expansions", type=int, default=DEFAULT_MAX_EXPANSIONS,
+                        help="search budget in product states (default %(default)s)")
+    args = parser.parse_args(argv)
+    try:
+        env = load_environment(args.env, center=args.center, radius=args.radius)
+        result = plan_task(env, args.formula, args.start, args.max_expansions)
+    except (MapError, PlanningError) as err:
+        if args.json:
+            print(json.dumps({"env": args.env, "postfix": args.formula, "error": str(err)}))
+        print(f"ltl-plan: {err}", file=sys.stderr)
+        return 1
+    print(json.dumps(result, ensure_ascii=False) if args.json else format_plan(result, env))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
