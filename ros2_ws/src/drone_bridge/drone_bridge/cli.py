@@ -68,11 +68,11 @@ class _Printer:
     def __init__(self, as_json: bool):
         self.as_json = as_json
 
-    def __call__(self, event: str, text: str, **fields) -> None:
+    def __call__(self, event: str, line: str, **fields) -> None:
         if self.as_json:
             print(json.dumps({"event": event, **fields}), flush=True)
         else:
-            print(text, flush=True)
+            print(line, flush=True)
 
 
 def _vehicle(args: argparse.Namespace, out: _Printer) -> Vehicle:
@@ -86,10 +86,8 @@ def _vehicle(args: argparse.Namespace, out: _Printer) -> Vehicle:
             raise MissionFormatError("--signing-key must be 32 bytes (64 hex digits)")
     vehicle = Vehicle(args.address, heartbeat_timeout=args.heartbeat_timeout,
                       timing=Timing(args.message_timeout, args.item_timeout, args.retries),
-                      signing_key=key, log=lambda text: out("log", text, text=text))
+                      signing_key=key, log=lambda text: out("log", text, message=text))
     vehicle.connect(args.connect_timeout)
-    out("connected", f"connected to system {vehicle.target_system} on {args.address}",
-        system_id=vehicle.target_system, address=args.address)
     return vehicle
 
 

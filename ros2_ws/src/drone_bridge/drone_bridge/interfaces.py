@@ -3,7 +3,7 @@
 Published (std_msgs/String, JSON objects):
 
 `/drone/status`, at 2 Hz and on every link change:
-    link          "connecting" | "up" | "lost"
+    link          "connecting" | "connected" | "lost"
     address       the MAVLink address (pymavlink syntax)
     system_id     the vehicle's MAVLink system id (0 until one answered)
     mode          flight mode name (ArduCopter names: GUIDED, AUTO, RTL, LAND, ...)
@@ -17,7 +17,7 @@ Published (std_msgs/String, JSON objects):
     error         the last link or vehicle error, or null
 
 `/mission/status`, on every change and at 1 Hz:
-    mission_id    the /plan/result id of the plan being flown (or "path-<sec>.<nanosec>"), or null
+    id            the /plan/result id of the plan being flown (or "path-<sec>.<nanosec>"), or null
     state         "idle" | "waiting_for_map" | "uploading" | "starting" | "flying" | "done" |
                   "failed" | "replaced"
     current_item  the vehicle's current mission item (MISSION_CURRENT), or null
@@ -26,22 +26,23 @@ Published (std_msgs/String, JSON objects):
     waypoints     number of NAV_WAYPOINT items
     landmarks_reached [name, ...] landmark waypoints reached, in order
     done          bool: every item flown
-    error         what went wrong (link lost, upload failed: MAV_MISSION_..., refused: ...), or null
+    error         why the mission failed (upload failed: ... MAV_MISSION_..., vehicle refused:
+                  ..., link lost before the start), or null; set only with state "failed"
     plan_file     the .plan file the mission was exported to, or null
 
-Subscribed: `/plan/path` (nav_msgs/Path, frame "map"), `/plan/result` (String JSON; only the
-keys in PLAN_RESULT_KEYS are used; its `stamp` equals the header stamp of the matching path),
-`/map/graph` (latched; the ENU origin and landmark cells).
+Subscribed: `/plan/path` (nav_msgs/Path, frame "map"), `/plan/result` (String JSON, keys in
+ltl_planner_node.interfaces; its `stamp` equals the header stamp of the matching path, which is
+how a path gets its id), `/map/graph` (latched; the ENU origin and landmark cells).
 """
 from __future__ import annotations
 
 import json
 from typing import Any
 
+from ltl_planner_node.interfaces import PATH_TOPIC, RESULT_KEYS, STAMP_KEYS
+from ltl_planner_node.interfaces import RESULT_TOPIC as PLAN_RESULT_TOPIC
 from osm_map_server.interfaces import check_keys
 
-PATH_TOPIC = "/plan/path"
-PLAN_RESULT_TOPIC = "/plan/result"
 FIX_TOPIC = "/drone/fix"
 POSE_TOPIC = "/drone/pose"
 DRONE_STATUS_TOPIC = "/drone/status"
@@ -52,14 +53,13 @@ DRONE_STATUS_KEYS = {"link": str, "address": str, "system_id": int, "mode": str,
                      "lat": OPTIONAL_FLOAT, "lon": OPTIONAL_FLOAT, "alt": OPTIONAL_FLOAT,
                      "fix_type": int, "battery": (int, type(None)), "on_ground": bool,
                      "reconnects": int, "error": (str, type(None))}
-MISSION_STATUS_KEYS = {"mission_id": (str, type(None)), "state": str,
+MISSION_STATUS_KEYS = {"id": (str, type(None)), "state": str,
                        "current_item": (int, type(None)), "items_reached": list, "total": int,
                        "waypoints": int, "landmarks_reached": list, "done": bool,
                        "error": (str, type(None)), "plan_file": (str, type(None))}
+LINK_STATES = ("connecting", "connected", "lost")
 MISSION_STATES = ("idle", "waiting_for_map", "uploading", "starting", "flying", "done",
                   "failed", "replaced")
-PLAN_RESULT_KEYS = {"id": str, "stamp": dict, "error": (str, type(None))}
-STAMP_KEYS = {"sec": int, "nanosec": int}
 
 
 def status_json(payload: dict[str, Any], keys: dict[str, Any], what: str) -> str:
@@ -87,6 +87,6 @@ def parse_plan_result(text: str) -> tuple[dict, tuple[int, int]]:
         payload = json.loads(text)
     except json.JSONDecodeError as exc:
         raise ValueError(f"/plan/result is not JSON: {exc}") from None
-    check_keys(payload, PLAN_RESULT_KEYS, "/plan/result")
+    check_keys(payload, RESULT_KEYS, "/plan/result")
     stamp = check_keys(payload["stamp"], STAMP_KEYS, "/plan/result stamp")
     return payload, (stamp["sec"], stamp["nanosec"])

@@ -318,13 +318,14 @@ class Vehicle:
 
     # ---- the flight sequence ----
     def fly(self, mission: Mission, *, speed: float | None = None,
-            attempts: int = 3, arm_timeout: float = 30.0, takeoff_timeout: float = 60.0
-            ) -> list:
+            attempts: int = 3, arm_timeout: float = 30.0, takeoff_timeout: float = 60.0,
+            on_stage: Callable[[str], None] = lambda stage: None) -> list:
         """Upload and verify `mission`, then start it the way ArduCopter wants it.
 
         On the ground: GUIDED, arm, take off, AUTO. Already flying (a plan replacing the
         running one): GUIDED first so the vehicle holds position while the mission changes,
-        upload, set current item 1, AUTO. Returns the transfer reports."""
+        upload, set current item 1, AUTO. Calls on_stage("starting") once the mission is on
+        the vehicle. Returns the transfer reports."""
         self.check_link()
         self.track_progress(None)
         flying = self.telemetry.armed and not self.telemetry.on_ground
@@ -332,6 +333,7 @@ class Vehicle:
             self.set_mode("GUIDED")
         reports = self.mission.upload_verified(mission.items, attempts=attempts)
         self.mission.set_current(1)
+        on_stage("starting")
         if not flying:
             self.wait_position(arm_timeout)
             self.set_mode("GUIDED")
