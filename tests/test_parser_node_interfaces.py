@@ -1,0 +1,128 @@
+"""The parser's instruction handling and /ltl/result JSON (shared by node and CLI), and the
+ltl-parse command line, with a real tiny seq2seq model."""
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from ltl_parser_node import cli
+from ltl_parser_node.interfaces import (InstructionError, InstructionService, check_result,
+                                        check_text, environment_landmarks, error_result,
+                                        read_instruction, result_from_json, result_to_json)
+from ltl_planner_node import ltl
+from osm_map_server.environment import load_environment
+from test_parser_node import build_tiny_model
+
+
+@pytest.fixture(scope="module")
+def env():
+    return load_environment("helsinki")
+
+
+@pytest.fixture(scope="module")
+def model_dir(tmp_path_factory):
+    return build_tiny_model(tmp_path_factory.mktemp("tiny-model"))
+
+
+@pytest.fixture(scope="module")
+def service(model_dir, env) -> InstructionService:
+    return InstructionService.load(model_dir, env, beam=4)
+
+
+def test_plain_text_and_json_envelopes() -> None:
+    plain = read_instruction("go to Porthania", "instr-1")
+    assert (plain.id, plain.text) == ("instr-1", "go to Porthania")
+    framed = read_instruction('{"id": "a7", "text": "go to Porthania"}', "instr-2")
+    assert (framed.id, framed.text) == ("a7", "go to Porthania")
+    assert read_instruction('{"text": "go to Porthania"}', "instr-3").id == "instr-3"
+    assert read_instruction('"go to Porthania"', "instr-4").text == '"go to Porthania"'
+    for raw in ('{"id": "x"}', '{"id": "x", "text": 4}', '{"id": [1], "text": "go"}'):
+        with pytest.raises(InstructionError):
+            read_instruction(raw, "instr-5")
+
+
+@pytest.mark.parametrize("text, reason", [
+    ("", "empty"), (" \n ", "empty"), ("a" * 1001, "too long"),
+    ("go\x00 to Porthania", "control"), ("go to \u200bPorthania", "control"),
+])
+def test_bad_text_is_refused(text, reason) -> None:
+    with pytest.raises(InstructionError, match=reason):
+        check_text(text)
+
+
+def test_text_at_the_limit_is_accepted() -> None:
+    assert check_text("  go to Porthania " + "x" * 982).startswith("go to Porthania")
+
+
+def test_a_parse_result(service, env) -> None:
+    result = service.answer('{"id": "r1", "text": "From the Ateneum go to Porthania"}')
+    assert result["id"] == "r1" and result["error"] is None
+    formula = ltl.parse_postfix(result["postfix"])
+    assert result["readback"] == ltl.describe(formula, env.names)
+    assert result["landmarks"] == sorted(env.names[p] for p in ltl.propositions(formula))
+    assert result_from_json(result_to_json(result)) == result
+
+
+@pytest.mark.parametrize("text", ["Helsingin yliopisto", "the porthannia", "KAISA-TALO",
+                                  "the lantern carriers", "Lyhdynkantajat"])
+def test_landmarks_in_other_names_cases_and_typos_are_known(service, text) -> None:
+    assert service.answer(f"fly to {text}")["error"] is None
+
+
+def test_unknown_landmarks_are_refused_with_the_known_ones(service) -> None:
+    result = service.answer("fly to the moon")
+    assert "no known landmark" in result["error"] and "Porthania" in result["error"]
+
+
+def test_plain_instructions_get_sequential_ids(model_dir, env) -> None:
+    fresh = InstructionService.load(model_dir, env)
+    assert [fresh.answer("go to Porthania")["id"] for _ in range(2)] == ["instr-1", "instr-2"]
+    assert fresh.answer("")["id"] == "instr-3"
+
+
+def test_a_model_that_does_not_load_is_every_answer(tmp_path, env) -> None:
+    (tmp_path / "config.json").write_text('{"kind": "seq2seq"}')
+    broken = InstructionService.load(tmp_path, env)
+    result = broken.answer('{"id": "z", "text": "go to Porthania"}')
+    assert result["id"] == "z" and "failed to load" in result["error"]
+
+
+def test_result_validation() -> None:
+    good = error_result("e1", "go", "no model")
+    assert check_result(good) is good
+    for broken in ({**good, "error": None}, {**good, "nbest": [{"postfix": "at_a"}]},
+                   {k: v for k, v in good.items() if k != "readback"}, [good]):
+        with pytest.raises(ValueError):
+            check_result(broken)
+    with pytest.raises(ValueError, match="not JSON"):
+        result_from_json("{")
+
+
+def test_command_line(model_dir, capsys) -> None:
+    assert cli.main(["--model", str(model_dir), "--env", "helsinki", "--beam", "3",
+                     "From Ateneum go to Porthania"]) == 0
+    out = capsys.readouterr().out
+    assert "postfix:" in out and "infix:" in out and "read-back:" in out and " 3. " in out
+    assert cli.main(["--model", str(model_dir), "--json", "go to Porthania"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert payload["error"] is None and ltl.parse_postfix(payload["postfix"])
+
+
+@pytest.mark.parametrize("argv, reason", [
+    (["   "], "empty"), (["fly to the moon"], "no known landmark"),
+    (["--env", "atlantis", "go to Porthania"], "atlantis"),
+])
+def test_command_line_refuses_bad_input(model_dir, capsys, argv, reason) -> None:
+    assert cli.main(["--model", str(model_dir), *argv]) == 1
+    assert reason in capsys.readouterr().err
+
+
+def test_command_line_without_a_model(tmp_path, capsys) -> None:
+    assert cli.main(["--model", str(tmp_path / "none"), "go to Porthania"]) == 1
+    assert "failed to load" in capsys.readouterr().err
+
+
+def test_environment_names_include_aliases(env) -> None:
+    table = environment_landmarks(env)
+    assert "Helsingin yliopisto" in table["at_university_of_helsinki"]
