@@ -66,6 +66,15 @@ class LocalFrame:
         e, n, u = self._rotation() @ d
         return float(e), float(n), float(u)
 
+    def to_enu_many(self, lat: np.ndarray, lon: np.ndarray) -> np.ndarray:
+        """Vectorised to_enu at zero height: (N, 2) east, north metres for N points."""
+        phi, lam = np.radians(np.asarray(lat, float)), np.radians(np.asarray(lon, float))
+        n = _A / np.sqrt(1.0 - _E2 * np.sin(phi) ** 2)
+        ecef = np.stack([n * np.cos(phi) * np.cos(lam), n * np.cos(phi) * np.sin(lam),
+                         n * (1.0 - _E2) * np.sin(phi)], axis=-1)
+        d = ecef - geodetic_to_ecef(self.lat0, self.lon0, self.alt0)
+        return (d @ self._rotation().T)[..., :2]
+
     def to_geodetic(self, east: float, north: float, up: float = 0.0) -> tuple[float, float, float]:
         """(east, north, up) metres about the origin to geodetic (lat, lon, alt)."""
         ecef = geodetic_to_ecef(self.lat0, self.lon0, self.alt0) + self._rotation().T @ np.array(

@@ -99,3 +99,23 @@ def alternative_path(env: Environment, cells: list[int], rng: np.random.Generato
         except nx.NetworkXNoPath:
             continue
     return cells
+
+
+def landmark_route(env: Environment, landmarks: list[str], avoid_others: bool = True
+                   ) -> list[int]:
+    """Shortest cell path visiting the landmarks (names, aliases or propositions) in order;
+    with avoid_others, through no other landmark's cell, so its landmark sequence is exactly
+    the one given. Raises KeyError for an unknown landmark, ValueError when no path exists."""
+    stops = [env.landmark(key) for key in landmarks]
+    if len(stops) < 2:
+        raise ValueError("a route needs at least two landmarks")
+    landmark_cells = {lm.cell for lm in env.landmarks} if avoid_others else set()
+    cells = [stops[0].cell]
+    for a, b in zip(stops, stops[1:]):
+        legal = env.graph.subgraph(set(env.graph) - (landmark_cells - {a.cell, b.cell}))
+        try:
+            cells += nx.shortest_path(legal, a.cell, b.cell, weight="length")[1:]
+        except nx.NetworkXNoPath:
+            raise ValueError(f"no path from {a.name} to {b.name} in {env.name!r}"
+                             + (" that avoids every other landmark" if avoid_others else ""))
+    return cells
