@@ -1,0 +1,324 @@
+"""``ltl-eval``: the paper's benchmark (Table IV) for any parser, on any file in the paper's format.
+
+    ltl-eval --landmarks FILE --tsv FILE (--model DIR | --baseline) [--json OUT]
+             [--split {all,train,dev}] [--fallback]
+    ltl-eval --all DATA_DIR (--model MODELS_DIR | --baseline) [--json OUT] [--split ...]
+
+Each row: parse the utterance, plan the best candidate with ``ltl_planner_node.planner.plan``
+from the cell of the trajectory's first landmark, and score the plan's landmark sequence against
+the trajectory's (``metrics``). A parse or plan failure scores as wrong and is counted, never
+skipped. With ``--fallback`` a row whose best candidate cannot be planned takes the next
+candidate of the n-best that can (the paper's parser picks the top candidate; the default is the
+same). ``--split dev`` scores only the fixed development split of ``data.split_by_trajectory``,
+which is how dev numbers are reported without copying data. ``--all`` runs every city folder
+of DATA_DIR and prints the figures in the shape of the paper's Table IV beside the paper's own.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from functools import lru_cache
+from pathlib import Path
+from typing import Sequence
+
+import torch
+from ltl_planner_node.planner import PlanningError, plan
+from osm_map_server.environment import Environment, MapError, load_environment
+
+from ltl_parser_node.data import CityData, Example, load_city, split_by_trajectory
+from ltl_parser_node.metrics import RowScore, score_row, summarize
+
+MODELS_DIR = Path(__file__).resolve().parents[4] / "models"
+"""The repository's models/ folder: models/<city>/ (seq2seq) and models/<city>/baseline/."""
+
+SPLITS = ("all", "train", "dev")
+
+# The paper's Table IV (goal-state accuracy, %, on its held-out test set), in its column order.
+PAPER_CITIES = ("austin", "ann-arbor", "atlanta", "baltimore", "berkeley", "boston",
+                "cambridge", "new-haven", "philadelphia", "providence")
+PAPER_TABLE_IV = {
+    "model": {"accuracy": (89.4, 84.3, 77.6, 74.5, 80.3, 69.8, 68.8, 88.5, 89.9, 76.6),
+              "average": 80.0, "edit_distance": 1.69},
+    "baseline": {"accuracy": (66.7, 78.4, 74.9, 68.3, 70.3, 60.3, 52.3, 76.5, 63.5, 74.0),
+                 "average": 68.5, "edit_distance": 3.28},
+}
+
+
+class EvaluationError(ValueError):
+    """Bad input to the evaluation (missing model, landmarks the map lacks); one clear message."""
+
+
+# --------------------------------------------------------------------------- parsers and maps
+
+def load_any_parser(model_dir: Path):
+    """The parser saved in ``model_dir``, by config.json "kind" ("seq2seq" or "baseline")."""
+    config_path = Path(model_dir) / "config.json"
+    try:
+        kind = json.loads(config_path.read_text()).get("kind")
+    except (OSError, ValueError) as exc:
+        raise EvaluationError(f"no readable model config {config_path}: {exc}") from exc
+    if kind == "seq2seq":
+        from ltl_parser_node.model import SemanticParser
+        return SemanticParser.load(Path(model_dir))
+    if kind == "baseline":
+        from ltl_parser_node.baseline import BaselineParser
+        return BaselineParser.load(Path(model_dir))
+    raise EvaluationError(f"{config_path}: unknown model kind {kind!r} "
+                          "(expected 'seq2seq' or 'baseline')")
+
+
+def baseline_dir(city: str, models_dir: Path = MODELS_DIR) -> Path:
+    """Where the city's baseline lives: models/<city>/baseline."""
+    return Path(models_dir) / city / "baseline"
+
+
+@lru_cache(maxsize=32)
+def _environment(resolved_path: str) -> Environment:
+    return load_environment(resolved_path)
+
+
+def city_environment(landmarks_path: Path) -> Environment:
+    """The map of a landmarks.json, built once per process (the map is read-only once built)."""
+    try:
+        return _environment(str(Path(landmarks_path).resolve()))
+    except MapError as exc:
+        raise EvaluationError(f"cannot build the map of {landmarks_path}: {exc}") from exc
+
+
+# --------------------------------------------------------------------------- scoring
+
+def _start_cells(city: CityData, examples: Sequence[Example], env: Environment) -> dict[int, int]:
+    """Landmark id -> its cell in the map, checking every id the examples use is on the map."""
+    cells = {lm.source_id: lm.cell for lm in env.landmarks if lm.source_id is not None}
+    missing = sorted({i for ex in examples for i in ex.trajectory} - set(cells))
+    if missing:
+        names = city.names_by_id
+        raise EvaluationError(f"the map {env.name!r} lacks landmark(s) "
+                              + ", ".join(f"{i} ({names.get(i, '?')})" for i in missing))
+    return cells
+
+
+def evaluate(parser, city_data: CityData, examples: Sequence[Example], env: Environment, *,
+             fallback: bool = False) -> dict:
+    """Score ``parser`` on ``examples`` of a city whose map is ``env``.
+
+    Returns the ``metrics.summarize`` keys plus ``parse_failures``, ``plan_failures``,
+    ``fallbacks`` (rows planned from a later candidate; 0 unless ``fallback``) and ``seconds``.
+    """
+    started = time.perf_counter()
+    cells = _start_cells(city_data, examples, env)
+    names = city_data.names_by_id
+    plans: dict[tuple[str, int], list[str] | PlanningError] = {}
+
+    def planned(postfix: str, start: int) -> list[str] | PlanningError:
+        key = (postfix, start)
+        if key not in plans:
+            try:
+                plans[key] = plan(env.graph, postfix, start).landmarks
+            except PlanningError as exc:
+                plans[key] = exc
+        return plans[key]
+
+    scores: list[RowScore] = []
+    parse_failures = plan_failures = fallbacks = 0
+    for ex in examples:
+        truth = [names[i] for i in ex.trajectory]
+        try:
+            candidates = list(parser.parse(ex.utterance))
+        except Exception:  # any parser error is that row's failure, never the run's end
+            candidates = []
+        if not candidates:
+            parse_failures += 1
+            scores.append(score_row(None, truth))
+            continue
+        predicted = None
+        for rank, candidate in enumerate(candidates if fallback else candidates[:1]):
+            result = planned(candidate.postfix, cells[ex.trajectory[0]])
+            if not isinstance(result, PlanningError):
+                predicted, fallbacks = result, fallbacks + (rank > 0)
+                break
+        plan_failures += predicted is None
+        scores.append(score_row(predicted, truth))
+    return {**summarize(scores), "parse_failures": parse_failures,
+            "plan_failures": plan_failures, "fallbacks": fallbacks,
+            "seconds": round(time.perf_counter() - started, 3)}
+
+
+def select_split(examples: list[Example], split: str) -> list[Example]:
+    """All rows, or the train or dev part of the fixed split by trajectory."""
+    if split not in SPLITS:
+        raise EvaluationError(f"split must be one of {SPLITS}, got {split!r}")
+    if split == "all":
+        return list(examples)
+    train, dev = split_by_trajectory(examples)
+    return train if split == "train" else dev
+
+
+def evaluate_files(landmarks: Path, tsv: Path, model: Path | None, *, split: str = "all",
+                   fallback: bool = False, models_dir: Path = MODELS_DIR) -> dict:
+    """Load a city's files and its parser (``model``, or the city's baseline when None), score."""
+    try:
+        city = load_city(landmarks, tsv)
+    except ValueError as exc:
+        raise EvaluationError(str(exc)) from exc
+    model_dir = Path(model) if model is not None else baseline_dir(city.city, models_dir)
+    if model is None and not (model_dir / "config.json").is_file():
+        raise EvaluationError(f"no baseline for city {city.city!r} at {model_dir}; train it "
+                              f"with: ltl-baseline --landmarks {landmarks} --tsv {tsv} "
+                              f"--out {model_dir}")
+    try:
+        parser = load_any_parser(model_dir)
+    except ValueError as exc:
+        raise EvaluationError(str(exc)) from exc
+    env = city_environment(landmarks)
+    result = evaluate(parser, city, select_split(city.examples, split), env, fallback=fallback)
+    return {"city": city.city, "split": split, "model": str(model_dir),
+            "kind": type(parser).__name__, "malformed": city.malformed, "fallback": fallback,
+            **result}
+
+
+# --------------------------------------------------------------------------- reports
+
+def format_city(result: dict) -> str:
+    """One city's figures as a small table."""
+    rows = [("rows", f"{result['n']}"),
+            ("goal-state accuracy", f"{100 * result['goal_accuracy']:.1f} %"),
+            ("edit distance", f"{result['edit_distance']:.2f}"),
+            ("landmark precision", f"{result['precision']:.3f}"),
+            ("landmark recall", f"{result['recall']:.3f}"),
+            ("failures (parse/plan)", f"{result['failures']} ({result['parse_failures']}/"
+                                      f"{result['plan_failures']})"),
+            ("n-best fallbacks", f"{result['fallbacks']}" if result["fallback"] else "off"),
+            ("malformed TSV lines", f"{result['malformed']}"),
+            ("seconds", f"{result['seconds']:.2f}")]
+    head = f"{result['city']} ({result['split']} rows, {result['kind']} {result['model']})"
+    return "\n".join([head, *(f"  {k:<22} {v}" for k, v in rows)])
+
+
+def _city_label(city: str) -> str:
+    return " ".join(part.capitalize() for part in city.split("-"))
+
+
+def average(results: dict[str, dict]) -> dict:
+    """Mean over the cities that were scored (the paper's Avg): accuracy and edit distance."""
+    scored = [r for r in results.values() if "error" not in r]
+    if not scored:
+        return {"cities": 0, "goal_accuracy": 0.0, "edit_distance": 0.0}
+    return {"cities": len(scored),
+            "goal_accuracy": sum(r["goal_accuracy"] for r in scored) / len(scored),
+            "edit_distance": sum(r["edit_distance"] for r in scored) / len(scored)}
+
+
+def format_table_iv(results: dict[str, dict], label: str) -> str:
+    """Goal-state accuracy per city, average and edit distance, beside the paper's rows.
+
+    A city that could not be scored shows '-' and is left out of our average."""
+    cities = [c for c in PAPER_CITIES if c in results] + sorted(set(results) - set(PAPER_CITIES))
+    width = max(7, *(len(_city_label(c)) for c in cities))
+    header = f"{'':<16}" + "".join(f"{_city_label(c):>{width + 1}}" for c in cities)
+    header += f"{'Avg':>7}{'ED':>6}"
+    mean = average(results)
+    ours = "".join(f"{'-':>{width + 1}}" if "error" in results[c]
+                   else f"{100 * results[c]['goal_accuracy']:>{width + 1}.1f}" for c in cities)
+    lines = [header, f"{'ours: ' + label:<16}{ours}"
+             f"{100 * mean['goal_accuracy']:>7.1f}{mean['edit_distance']:>6.2f}"]
+    for kind, paper in PAPER_TABLE_IV.items():
+        by_city = dict(zip(PAPER_CITIES, paper["accuracy"]))
+        lines.append(f"{'paper: ' + kind:<16}"
+                     + "".join(f"{by_city[c]:>{width + 1}.1f}" if c in by_city
+                               else f"{'-':>{width + 1}}" for c in cities)
+                     + f"{paper['average']:>7.1f}{paper['edit_distance']:>6.2f}")
+    return "\n".join(lines)
+
+
+def format_details(results: dict[str, dict]) -> str:
+    """One line per city: rows, accuracy, edit distance, precision, recall, failures, time."""
+    lines = [f"{'city':<14}{'rows':>6}{'goal %':>8}{'ED':>6}{'prec':>7}{'recall':>7}"
+             f"{'fail':>6}{'fallb':>6}{'sec':>7}"]
+    for city, r in results.items():
+        if "error" in r:
+            lines.append(f"{city:<14}  not scored: {r['error']}")
+            continue
+        lines.append(f"{city:<14}{r['n']:>6}{100 * r['goal_accuracy']:>8.1f}"
+                     f"{r['edit_distance']:>6.2f}{r['precision']:>7.3f}{r['recall']:>7.3f}"
+                     f"{r['failures']:>6}{r['fallbacks'] if r['fallback'] else '-':>6}"
+                     f"{r['seconds']:>7.2f}")
+    return "\n".join(lines)
+
+
+def city_dirs(data_dir: Path) -> list[Path]:
+    """City folders of a data directory: those holding landmarks.json and train.tsv."""
+    found = sorted(d for d in Path(data_dir).iterdir()
+                   if (d / "landmarks.json").is_file() and (d / "train.tsv").is_file())
+    if not found:
+        raise EvaluationError(f"{data_dir} has no city folder with landmarks.json and train.tsv")
+    return found
+
+
+def evaluate_all(data_dir: Path, model_root: Path | None, *, split: str,
+                 fallback: bool) -> dict[str, dict]:
+    """Every city of ``data_dir``: its baseline (``model_root`` None) or model_root/<city>;
+    a city that cannot be scored (say, no model) gets {"city", "error"} instead."""
+    results = {}
+    for directory in city_dirs(data_dir):
+        model = None if model_root is None else Path(model_root) / directory.name
+        try:
+            result = evaluate_files(directory / "landmarks.json", directory / "train.tsv",
+                                    model, split=split, fallback=fallback)
+        except EvaluationError as exc:  # one city's missing model must not hide the others
+            results[directory.name] = {"city": directory.name, "error": str(exc)}
+            continue
+        results[result["city"]] = result
+    return results
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="ltl-eval", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--landmarks", type=Path, help="the city's landmarks.json")
+    ap.add_argument("--tsv", type=Path, help="rows to score, in the paper's TSV format")
+    ap.add_argument("--all", type=Path, metavar="DATA_DIR",
+                    help="score every city folder of DATA_DIR (Table IV)")
+    which = ap.add_mutually_exclusive_group(required=True)
+    which.add_argument("--model", type=Path, help="model folder (with --all: the folder "
+                                                  "holding one model folder per city)")
+    which.add_argument("--baseline", action="store_true",
+                       help="the city's no-LTL baseline, models/<city>/baseline")
+    ap.add_argument("--json", type=Path, metavar="OUT", help="write the figures as JSON")
+    ap.add_argument("--split", choices=SPLITS, default="all",
+                    help="all rows, or the train / dev part of the fixed split by trajectory")
+    ap.add_argument("--fallback", action="store_true",
+                    help="when the best candidate cannot be planned, plan the next one")
+    args = ap.parse_args(argv)
+    if args.all is None and (args.landmarks is None or args.tsv is None):
+        ap.error("give --landmarks and --tsv, or --all DATA_DIR")
+    if args.all is not None and (args.landmarks or args.tsv):
+        ap.error("--all replaces --landmarks/--tsv")
+    model = None if args.baseline else args.model
+    torch.set_num_threads(1)  # one row at a time: extra threads only contend (2 shared cores)
+    try:
+        if args.all is None:
+            payload = evaluate_files(args.landmarks, args.tsv, model, split=args.split,
+                                     fallback=args.fallback)
+            print(format_city(payload))
+        else:
+            cities = evaluate_all(args.all, model, split=args.split, fallback=args.fallback)
+            label = "baseline" if args.baseline else "model"
+            print(format_details(cities))
+            print(f"\nGoal-state accuracy (%), ours on the {args.split} rows of train.tsv, the "
+                  "paper's on its held-out test set (Table IV):")
+            print(format_table_iv(cities, label))
+            payload = {"split": args.split, "cities": cities, "average": average(cities),
+                       "paper_table_iv": PAPER_TABLE_IV}
+    except EvaluationError as exc:
+        print(f"ltl-eval: {exc}", file=sys.stderr)
+        return 2
+    if args.json is not None:
+        args.json.write_text(json.dumps(payload, indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
