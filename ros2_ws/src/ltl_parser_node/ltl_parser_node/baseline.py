@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Sequence
 
 import torch
+from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 from torch import nn
 
@@ -132,15 +133,13 @@ class BaselineParser:
         model_dir = Path(model_dir)
         try:
             config = json.loads((model_dir / "config.json").read_text())
+            if config.get("kind") != KIND:
+                raise ValueError(f"config.json has kind {config.get('kind')!r}, not {KIND!r}")
             vocabulary = json.loads((model_dir / "vocab.json").read_text())
-            state = load_file(str(model_dir / "model.safetensors"))
-        except (OSError, ValueError) as exc:
+            model = GoalMLP(len(vocabulary), config["hidden"], len(config["landmarks"]))
+            model.load_state_dict(load_file(str(model_dir / "model.safetensors")))
+        except (OSError, ValueError, KeyError, RuntimeError, SafetensorError) as exc:
             raise ValueError(f"cannot load the baseline from {model_dir}: {exc}") from exc
-        if config.get("kind") != KIND:
-            raise ValueError(f"{model_dir}/config.json has kind {config.get('kind')!r}, "
-                             f"not {KIND!r}")
-        model = GoalMLP(len(vocabulary), config["hidden"], len(config["landmarks"]))
-        model.load_state_dict(state)
         return cls(model, Featurizer(vocabulary, config["ngram_order"]), config["landmarks"],
                    config)
 

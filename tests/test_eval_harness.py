@@ -1,0 +1,125 @@
+"""The evaluation harness: evaluate() on a real city map, and ltl-eval end to end."""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from ltl_parser_node.data import Example, load_city, load_city_dir
+from ltl_parser_node.evaluate import (PAPER_CITIES, PAPER_TABLE_IV, city_environment, evaluate,
+                                      format_table_iv)
+from ltl_parser_node.model import Candidate
+from ltl_planner_node.planner import plan
+from ros_graph import shared_data
+
+BIN = Path(sys.executable).parent
+ROWS = 30
+
+
+class ScriptedParser:
+    """Answers each utterance with the candidates it was given (or raises for unknown text)."""
+
+    def __init__(self, answers: dict[str, list[str]]):
+        self.answers = answers
+
+    def parse(self, utterance: str) -> list[Candidate]:
+        return [Candidate(p, -float(i)) for i, p in enumerate(self.answers[utterance])]
+
+
+@pytest.fixture(scope="module")
+def austin():
+    city = load_city_dir(shared_data("rss2020-osm", "austin"))
+    return city, city_environment(city.landmarks_path)
+
+
+def _prop(env, landmark_id: int) -> str:
+    return next(lm.proposition for lm in env.landmarks if lm.source_id == landmark_id)
+
+
+def test_scores_plans_against_trajectories_and_counts_failures(austin):
+    city, env = austin
+    examples = [Example("right goal", (0, 7), None, "a"), Example("wrong goal", (0, 7), None, "b"),
+                Example("parser raises", (0, 7), None, "c"),
+                Example("unknown landmark", (0, 7), None, "d"),
+                Example("no candidates", (0, 7), None, "e")]
+    parser = ScriptedParser({"right goal": [f"{_prop(env, 7)} F"],
+                             "wrong goal": [f"{_prop(env, 5)} F"],
+                             "unknown landmark": ["at_no_such_place F", f"{_prop(env, 7)} F"],
+                             "no candidates": []})
+    result = evaluate(parser, city, examples, env)
+    assert (result["n"], result["failures"]) == (5, 3)
+    assert (result["parse_failures"], result["plan_failures"], result["fallbacks"]) == (2, 1, 0)
+    assert result["goal_accuracy"] == pytest.approx(1 / 5)
+    start = next(lm.cell for lm in env.landmarks if lm.source_id == 0)
+    shortest = plan(env.graph, f"{_prop(env, 7)} F", start).landmarks
+    assert shortest[0] == "The Varsity Pizza" and shortest[-1] == "Circle with Towers"
+
+    with_fallback = evaluate(parser, city, examples, env, fallback=True)
+    assert (with_fallback["failures"], with_fallback["fallbacks"]) == (2, 1)
+    assert with_fallback["goal_accuracy"] == pytest.approx(2 / 5)
+
+
+def test_trajectories_off_the_map_are_a_clear_error(austin):
+    city, env = austin
+    with pytest.raises(ValueError, match="lacks landmark"):
+        evaluate(ScriptedParser({}), city, [Example("x", (0, 99), None, "a")], env)
+
+
+def test_table_iv_shape_puts_the_paper_rows_beside_ours():
+    ours = {c: {"goal_accuracy": 0.5, "edit_distance": 2.0} for c in PAPER_CITIES[:2]}
+    ours["boston"] = {"city": "boston", "error": "no model"}
+    table = format_table_iv(ours, "baseline").splitlines()
+    assert table[0].split() == ["Austin", "Ann", "Arbor", "Boston", "Avg", "ED"]
+    assert table[1].split() == ["ours:", "baseline", "50.0", "50.0", "-", "50.0", "2.00"]
+    assert table[3].split()[2:] == ["66.7", "78.4", "60.3", "68.5", "3.28"]
+    assert PAPER_TABLE_IV["model"]["accuracy"][PAPER_CITIES.index("new-haven")] == 88.5
+
+
+@pytest.fixture(scope="module")
+def small_city(tmp_path_factory):
+    """The first rows of a real city's train.tsv, written to a temporary file."""
+    source = shared_data("rss2020-osm", "austin")
+    folder = tmp_path_factory.mktemp("austin-small")
+    lines = (source / "train.tsv").read_text(encoding="utf-8").splitlines()
+    (folder / "train.tsv").write_text("\n".join(lines[:ROWS + 1] + ["austin\tbroken line"]) + "\n")
+    return source / "landmarks.json", folder / "train.tsv"
+
+
+def run(*argv: str) -> subprocess.CompletedProcess:
+    return subprocess.run([str(BIN / argv[0]), *argv[1:]], capture_output=True, text=True,
+                          timeout=300)
+
+
+def test_ltl_eval_end_to_end_on_a_small_file(small_city, tmp_path):
+    landmarks, tsv = small_city
+    trained = run("ltl-baseline", "--landmarks", str(landmarks), "--tsv", str(tsv),
+                  "--out", str(tmp_path / "model"), "--seed", "0", "--epochs", "5")
+    assert trained.returncode == 0, trained.stderr
+    out = tmp_path / "scores.json"
+    done = run("ltl-eval", "--landmarks", str(landmarks), "--tsv", str(tsv),
+               "--model", str(tmp_path / "model"), "--json", str(out))
+    assert done.returncode == 0, done.stderr
+    scores = json.loads(out.read_text())
+    assert {"n", "goal_accuracy", "edit_distance", "precision", "recall",
+            "failures"} <= set(scores)
+    assert scores["n"] == ROWS and scores["malformed"] == 1
+    assert 0.0 <= scores["goal_accuracy"] <= 1.0 and scores["failures"] == 0
+    assert "goal-state accuracy" in done.stdout
+    dev = run("ltl-eval", "--landmarks", str(landmarks), "--tsv", str(tsv), "--model",
+              str(tmp_path / "model"), "--split", "dev", "--json", str(out))
+    assert dev.returncode == 0, dev.stderr
+    city = load_city(landmarks, tsv)
+    assert 0 < json.loads(out.read_text())["n"] < ROWS == len(city.examples)
+
+
+def test_ltl_eval_without_a_baseline_for_the_city_says_how_to_train_one(small_city, tmp_path):
+    landmarks, tsv = small_city
+    renamed = json.loads(landmarks.read_text()) | {"city": "atlantis"}
+    (tmp_path / "landmarks.json").write_text(json.dumps(renamed))
+    done = run("ltl-eval", "--landmarks", str(tmp_path / "landmarks.json"), "--tsv", str(tsv),
+               "--baseline")
+    assert done.returncode == 2
+    assert "no baseline for city 'atlantis'" in done.stderr and "ltl-baseline" in done.stderr
+    usage = run("ltl-eval", "--tsv", str(tsv), "--baseline")
+    assert usage.returncode == 2 and "--landmarks" in usage.stderr
