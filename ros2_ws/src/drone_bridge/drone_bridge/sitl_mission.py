@@ -1,0 +1,241 @@
+"""The SITL's side of the MAVLink mission protocol (mavlink.io "Mission Protocol"), following
+ArduPilot's MissionItemProtocol: the vehicle drives an upload by requesting items one by one
+(MISSION_REQUEST in ArduPilot style, MISSION_REQUEST_INT in PX4 style), re-requests on its own
+timeout, answers an item that is not the one requested with MAV_MISSION_INVALID_SEQUENCE without
+giving up, aborts on a bad item, and cancels a stalled upload. Uploads are staged and replace the
+stored mission only when complete. Only MAV_MISSION_TYPE_MISSION is supported.
+"""
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from typing import Callable
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from drone_bridge.sitl_vehicle import GLOBAL_FRAMES, MissionItem, Refused, Vehicle, item_problem
+
+log = logging.getLogger("drone-sitl")
+
+REQUEST_STYLES = ("ardupilot", "px4")
+FLOAT_FRAMES = {mavlink.MAV_FRAME_GLOBAL_INT: mavlink.MAV_FRAME_GLOBAL,
+                mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT}
+
+
+@dataclass
+class Upload:
+    """An upload in progress from one GCS (system id, component id)."""
+
+    peer: tuple[int, int]
+    count: int
+    items: list[MissionItem] = field(default_factory=list)
+    last_request: float = 0.0
+    last_receive: float = 0.0
+
+    @property
+    def next_seq(self) -> int:
+        return len(self.items)
+
+
+def item_from_message(msg: mavlink.MAVLink_message) -> MissionItem:
+    """A stored item from MISSION_ITEM_INT, or from the float MISSION_ITEM (degrees to degE7
+    in global frames)."""
+    x, y = msg.x, msg.y
+    if msg.get_type() == "MISSION_ITEM":
+        scale = 1e7 if msg.frame in GLOBAL_FRAMES else 1.0
+        x, y = round(x * scale), round(y * scale)
+    return MissionItem(command=msg.command, frame=msg.frame, param1=msg.param1,
+                       param2=msg.param2, param3=msg.param3, param4=msg.param4,
+                       x=int(x), y=int(y), z=msg.z, autocontinue=msg.autocontinue)
+
+
+class MissionServer:
+    """Answers mission-protocol messages for one vehicle over one MAVLink connection."""
+
+    def __init__(self, mav: mavlink.MAVLink, vehicle: Vehicle, *, request_style: str = "ardupilot",
+                 max_items: int = 700, item_timeout: float = 0.25, upload_timeout: float = 8.0,
+                 on_item: Callable[[int], None] | None = None):
+        if request_style not in REQUEST_STYLES:
+            raise ValueError(f"request style must be one of {REQUEST_STYLES}, not {request_style!r}")
+        self.mav = mav
+        self.vehicle = vehicle
+        self.request_style = request_style
+        self.max_items = max_items
+        self.item_timeout = item_timeout
+        self.upload_timeout = upload_timeout
+        self.on_item = on_item
+        self.upload: Upload | None = None
+        self._completed: tuple[tuple[int, int], int] | None = None  # peer, count of last upload
+        self._handlers = {
+            "MISSION_COUNT": self._on_count,
+            "MISSION_ITEM_INT": self._on_item,
+            "MISSION_ITEM": self._on_item,
+            "MISSION_REQUEST_LIST": self._on_request_list,
+            "MISSION_REQUEST_INT": self._on_request,
+            "MISSION_REQUEST": self._on_request,
+            "MISSION_CLEAR_ALL": self._on_clear_all,
+            "MISSION_SET_CURRENT": self._on_set_current,
+            "MISSION_ACK": self._on_ack,
+        }
+
+    def handles(self, msg_type: str) -> bool:
+        return msg_type in self._handlers
+
+    def handle(self, msg: mavlink.MAVLink_message, now: float) -> None:
+        """Dispatch one mission message addressed to us."""
+        mission_type = getattr(msg, "mission_type", mavlink.MAV_MISSION_TYPE_MISSION)
+        if mission_type != mavlink.MAV_MISSION_TYPE_MISSION and msg.get_type() != "MISSION_ACK":
+            log.info("refusing %s for mission type %d", msg.get_type(), mission_type)
+            self._ack(msg, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)
+            return
+        self._handlers[msg.get_type()](msg, now)
+
+    def update(self, now: float) -> None:
+        """Re-request a missing item, or cancel an upload that stalled (ArduPilot's update())."""
+        up = self.upload
+        if up is None:
+            return
+        if now - up.last_receive > self.upload_timeout:
+            log.warning("mission upload timed out at item %d of %d", up.next_seq, up.count)
+            self.mav.mission_ack_send(*up.peer, mavlink.MAV_MISSION_OPERATION_CANCELLED)
+            self.upload = None
+        elif now - up.last_request > self.item_timeout:
+            self._request_next(now)
+
+    def reset(self) -> None:
+        """Forget any transfer in progress (the vehicle rebooted)."""
+        self.upload = None
+        self._completed = None
+
+    # ----- upload -----
+    def _on_count(self, msg: mavlink.MAVLink_message, now: float) -> None:
+        peer = (msg.get_srcSystem(), msg.get_srcComponent())
+        if self.upload is not None and self.upload.peer != peer:
+            log.info("denying upload from %s: %s is uploading", peer, self.upload.peer)
+            self._ack(msg, mavlink.MAV_MISSION_DENIED)
+            return
+        if msg.count > self.max_items:
+            self.vehicle.say(mavlink.MAV_SEVERITY_WARNING,
+                             f"Only {self.max_items} items are supported")
+            self._ack(msg, mavlink.MAV_MISSION_NO_SPACE)
+            self.upload = None
+            return
+        self._completed = None
+        if msg.count == 0:
+            self.upload = None
+            self._commit(msg, [])
+            return
+        log.info("mission upload of %d items from %s", msg.count, peer)
+        self.upload = Upload(peer, msg.count, last_receive=now)
+        self._request_next(now)
+
+    def _on_item(self, msg: mavlink.MAVLink_message, now: float) -> None:
+        peer = (msg.get_srcSystem(), msg.get_srcComponent())
+        up = self.upload
+        if up is None:
+            if self._completed == (peer, msg.seq + 1):
+                self._ack(msg, mavlink.MAV_MISSION_ACCEPTED)  # our final ack was lost
+            else:
+                self._ack(msg, mavlink.MAV_MISSION_ERROR)
+            return
+        if peer != up.peer:
+            self._ack(msg, mavlink.MAV_MISSION_DENIED)
+            return
+        if msg.seq != up.next_seq:
+            log.debug("item %d received while waiting for %d", msg.seq, up.next_seq)
+            self._ack(msg, mavlink.MAV_MISSION_INVALID_SEQUENCE)
+            return
+        item = item_from_message(msg)
+        problem = item_problem(item) if msg.seq > 0 else None  # item 0 is the home placeholder
+        if problem is not None:
+            name = mavlink.enums["MAV_MISSION_RESULT"][problem].name
+            log.info("rejecting item %d (command %d, frame %d): %s",
+                     msg.seq, item.command, item.frame, name)
+            self._ack(msg, problem)
+            self.upload = None
+            return
+        up.items.append(item)
+        up.last_receive = now
+        if self.on_item is not None:
+            self.on_item(msg.seq)
+        if self.upload is not up:
+            return  # the item callback rebooted the vehicle
+        if up.next_seq == up.count:
+            self.upload = None
+            self._completed = (peer, up.count)
+            self._commit(msg, up.items)
+        else:
+            self._request_next(now)
+
+    def _commit(self, msg: mavlink.MAVLink_message, items: list[MissionItem]) -> None:
+        self.vehicle.replace_mission(items)
+        log.info("mission stored: %d items", max(0, len(items) - 1))
+        self._ack(msg, mavlink.MAV_MISSION_ACCEPTED)
+
+    def _request_next(self, now: float) -> None:
+        up = self.upload
+        send = self.mav.mission_request_send if self.request_style == "ardupilot" \
+            else self.mav.mission_request_int_send
+        send(*up.peer, up.next_seq, mavlink.MAV_MISSION_TYPE_MISSION)
+        up.last_request = now
+
+    # ----- download, clear, current -----
+    def _on_request_list(self, msg: mavlink.MAVLink_message, now: float) -> None:
+        if self.upload is not None:
+            self._ack(msg, mavlink.MAV_MISSION_DENIED)
+            return
+        self.mav.mission_count_send(msg.get_srcSystem(), msg.get_srcComponent(),
+                                    len(self.vehicle.mission), mavlink.MAV_MISSION_TYPE_MISSION)
+
+    def _on_request(self, msg: mavlink.MAVLink_message, now: float) -> None:
+        """MISSION_REQUEST_INT is answered with MISSION_ITEM_INT, the deprecated MISSION_REQUEST
+        with MISSION_ITEM (degrees), as ArduPilot does."""
+        if self.upload is not None:
+            self._ack(msg, mavlink.MAV_MISSION_DENIED)
+            return
+        mission = self.vehicle.mission
+        if not 0 <= msg.seq < len(mission):
+            self._ack(msg, mavlink.MAV_MISSION_INVALID_SEQUENCE)
+            return
+        item = self.vehicle.home_item() if msg.seq == 0 else mission[msg.seq]
+        fields = (msg.get_srcSystem(), msg.get_srcComponent(), msg.seq, item.frame, item.command,
+                  int(msg.seq == self.vehicle.current), item.autocontinue,
+                  item.param1, item.param2, item.param3, item.param4)
+        if msg.get_type() == "MISSION_REQUEST_INT":
+            self.mav.mission_item_int_send(*fields, item.x, item.y, item.z,
+                                           mavlink.MAV_MISSION_TYPE_MISSION)
+        else:
+            if item.frame in GLOBAL_FRAMES:
+                frame, x, y = FLOAT_FRAMES.get(item.frame, item.frame), item.x * 1e-7, item.y * 1e-7
+            else:
+                frame, x, y = item.frame, float(item.x), float(item.y)
+            self.mav.mission_item_send(*fields[:3], frame, *fields[4:], x, y, item.z,
+                                       mavlink.MAV_MISSION_TYPE_MISSION)
+
+    def _on_clear_all(self, msg: mavlink.MAVLink_message, now: float) -> None:
+        if self.upload is not None:
+            self._ack(msg, mavlink.MAV_MISSION_ERROR)
+            return
+        try:
+            self.vehicle.clear_mission()
+        except Refused as refused:
+            self.vehicle.say(mavlink.MAV_SEVERITY_WARNING, refused.reason)
+            self._ack(msg, mavlink.MAV_MISSION_ERROR)
+            return
+        self._completed = None
+        log.info("mission cleared")
+        self._ack(msg, mavlink.MAV_MISSION_ACCEPTED)
+
+    def _on_set_current(self, msg: mavlink.MAVLink_message, now: float) -> None:
+        try:
+            self.vehicle.set_current(msg.seq)
+        except Refused as refused:
+            self.vehicle.say(mavlink.MAV_SEVERITY_WARNING, refused.reason)
+
+    def _on_ack(self, msg: mavlink.MAVLink_message, now: float) -> None:
+        log.debug("GCS acknowledged a download: %d", msg.type)
+
+    def _ack(self, msg: mavlink.MAVLink_message, result: int,
+             mission_type: int = mavlink.MAV_MISSION_TYPE_MISSION) -> None:
+        self.mav.mission_ack_send(msg.get_srcSystem(), msg.get_srcComponent(), result,
+                                  mission_type)

@@ -1,0 +1,480 @@
+"""drone-sitl as its own process over real UDP on 127.0.0.1, driven by a minimal pymavlink GCS
+written here from the MAVLink spec (not the bridge's client), so the simulator is checked against
+the protocol rather than against the code that uses it."""
+from __future__ import annotations
+
+import os
+
+os.environ["MAVLINK20"] = "1"
+
+import math  # noqa: E402
+import signal  # noqa: E402
+import socket  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import pytest  # noqa: E402
+from pymavlink import mavutil, mavwp  # noqa: E402
+from pymavlink.dialects.v20 import ardupilotmega as mavlink  # noqa: E402
+
+SITL = str(Path(sys.executable).with_name("drone-sitl"))
+HOME = (47.397742, 8.545594, 488.0)
+HOME_ARG = ",".join(map(str, HOME))
+KEY = bytes(range(32))
+GUIDED, AUTO, RTL, LAND = 4, 3, 6, 9
+TIMEOUT = 20.0  # generous deadlines for a loaded 2-core machine; never asserted as durations
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def offset(north: float, east: float) -> tuple[int, int]:
+    """degE7 of a point `north`, `east` metres from HOME (small-offset sphere; fine for tests)."""
+    lat = HOME[0] + north / 111_320.0
+    lon = HOME[1] + east / (111_320.0 * math.cos(math.radians(HOME[0])))
+    return round(lat * 1e7), round(lon * 1e7)
+
+
+def item(seq: int, command: int, x: int = 0, y: int = 0, z: float = 0.0,
+         frame: int = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, param1: float = 0.0) -> dict:
+    return dict(seq=seq, frame=frame, command=command, current=0, autocontinue=1,
+                param1=param1, param2=0.0, param3=0.0, param4=0.0, x=x, y=y, z=z)
+
+
+def square_mission() -> list[dict]:
+    """Home placeholder, takeoff to 10 m, three waypoints 40-60 m apart, land at the last."""
+    wps = [offset(40, 0), offset(40, 40), offset(0, 40)]
+    return ([item(0, mavlink.MAV_CMD_NAV_WAYPOINT, *offset(0, 0), frame=mavlink.MAV_FRAME_GLOBAL),
+             item(1, mavlink.MAV_CMD_NAV_TAKEOFF, z=10.0)]
+            + [item(2 + i, mavlink.MAV_CMD_NAV_WAYPOINT, *wp, z=10.0) for i, wp in enumerate(wps)]
+            + [item(5, mavlink.MAV_CMD_NAV_LAND, *wps[-1])])
+
+
+class Gcs:
+    """A minimal ground station: just enough of the MAVLink protocols to test the SITL."""
+
+    def __init__(self, port: int, key: bytes | None = None, sysid: int = 255):
+        self.port = port
+        self.conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=sysid,
+                                               source_component=190, dialect="ardupilotmega")
+        if key is not None:
+            # sign what we send; read everything (a forger's key fails the SITL's signatures)
+            self.conn.setup_signing(key, sign_outgoing=True,
+                                    allow_unsigned_callback=lambda mav, msg_id: True)
+        self.texts: list[str] = []
+        self.seen: list = []
+
+    @property
+    def mav(self):
+        return self.conn.mav
+
+    def recv(self, types, timeout: float = TIMEOUT, condition=None):
+        """The next message of one of `types` satisfying `condition`, or None at the deadline."""
+        types = [types] if isinstance(types, str) else list(types)
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            msg = self.conn.recv_match(blocking=True, timeout=0.1)
+            if msg is None:
+                continue
+            if getattr(msg, "target_system", 0) not in (0, self.mav.srcSystem):
+                continue  # a reply to another ground station
+            self.seen.append(msg)
+            if msg.get_type() == "STATUSTEXT":
+                self.texts.append(msg.text)
+            if msg.get_type() in types and (condition is None or condition(msg)):
+                return msg
+        return None
+
+    def expect(self, types, timeout: float = TIMEOUT, condition=None, what: str = ""):
+        msg = self.recv(types, timeout, condition)
+        if msg is None:
+            pytest.fail(f"no {what or types} within {timeout:.0f} s; texts: {self.texts}")
+        return msg
+
+    def connect(self) -> None:
+        """Heartbeat until the SITL (which answers the last sender) sends one back."""
+        deadline = time.monotonic() + TIMEOUT
+        while time.monotonic() < deadline:
+            self.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            if self.recv("HEARTBEAT", timeout=0.5) is not None:
+                return
+        pytest.fail("the SITL never sent a HEARTBEAT")
+
+    def command(self, command: int, *params: float, tries: int = 5) -> int:
+        """COMMAND_LONG with retries; the COMMAND_ACK result."""
+        params = list(params) + [0.0] * (7 - len(params))
+        for attempt in range(tries):
+            self.mav.command_long_send(1, 1, command, attempt, *params)
+            ack = self.recv("COMMAND_ACK", timeout=1.0, condition=lambda m: m.command == command)
+            if ack is not None:
+                return ack.result
+        pytest.fail(f"no COMMAND_ACK for command {command}")
+
+    def set_mode(self, mode: int) -> int:
+        return self.command(mavlink.MAV_CMD_DO_SET_MODE,
+                            mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode)
+
+    def wait_position(self) -> None:
+        self.expect("GPS_RAW_INT", condition=lambda m: m.fix_type >= 3, what="a 3D fix")
+
+    def upload(self, items: list[dict], use_float: bool = False) -> tuple[int, set[str]]:
+        """Upload answering whichever request style arrives; (MISSION_ACK type, request types).
+        Re-sends MISSION_COUNT while no request has come (the spec's 1.5 s timeout)."""
+        requests: set[str] = set()
+        self.mav.mission_count_send(1, 1, len(items))
+        deadline = time.monotonic() + TIMEOUT
+        while time.monotonic() < deadline:
+            msg = self.recv(["MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK"], timeout=1.5)
+            if msg is None:
+                if not requests:
+                    self.mav.mission_count_send(1, 1, len(items))
+                continue
+            if msg.get_type() == "MISSION_ACK":
+                if msg.type == mavlink.MAV_MISSION_INVALID_SEQUENCE:
+                    continue  # ArduPilot's answer to a duplicate: not fatal
+                return msg.type, requests
+            requests.add(msg.get_type())
+            self.send_item(items[msg.seq], use_float)
+        pytest.fail("upload did not finish")
+
+    def send_item(self, it: dict, use_float: bool = False) -> None:
+        if use_float:
+            fields = dict(it, x=it["x"] / 1e7, y=it["y"] / 1e7,
+                          frame={mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT:
+                                 mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                                 mavlink.MAV_FRAME_GLOBAL_INT: mavlink.MAV_FRAME_GLOBAL}.get(
+                              it["frame"], it["frame"]))
+            self.mav.mission_item_send(1, 1, **fields)
+        else:
+            self.mav.mission_item_int_send(1, 1, **it)
+
+    def download(self, use_int: bool = True) -> list:
+        """MISSION_REQUEST_LIST, then each item, with re-requests; the items received."""
+        count = None
+        for _ in range(5):
+            self.mav.mission_request_list_send(1, 1)
+            msg = self.recv("MISSION_COUNT", timeout=1.5)
+            if msg is not None:
+                count = msg.count
+                break
+        assert count is not None, "no MISSION_COUNT"
+        items = []
+        reply = "MISSION_ITEM_INT" if use_int else "MISSION_ITEM"
+        while len(items) < count:
+            seq = len(items)
+            request = self.mav.mission_request_int_send if use_int else self.mav.mission_request_send
+            request(1, 1, seq)
+            msg = self.recv(reply, timeout=1.0, condition=lambda m: m.seq == seq)
+            if msg is not None:
+                items.append(msg)
+        self.mav.mission_ack_send(1, 1, mavlink.MAV_MISSION_ACCEPTED)
+        return items
+
+
+@pytest.fixture
+def sitl(spawn):
+    """Start drone-sitl with extra flags on a fresh port; returns (process, port)."""
+    def start(*flags: str):
+        port = free_udp_port()
+        proc = spawn(SITL, "--address", f"udpin:127.0.0.1:{port}", "--home", HOME_ARG, *flags,
+                     name="drone-sitl")
+        return proc, port
+    return start
+
+
+def connected(sitl, *flags: str, key: bytes | None = None) -> tuple[object, Gcs]:
+    proc, port = sitl(*flags)
+    gcs = Gcs(port, key)
+    gcs.connect()
+    return proc, gcs
+
+
+# ----- telemetry -----
+def test_heartbeat_and_position_arrive(sitl):
+    _, gcs = connected(sitl, "--speedup", "10")
+    hb = gcs.expect("HEARTBEAT")
+    assert (hb.type, hb.autopilot) == (mavlink.MAV_TYPE_QUADROTOR,
+                                       mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA)
+    assert hb.base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    assert not hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+    assert mavutil.mode_string_v10(hb) == "STABILIZE"
+    pos = gcs.expect("GLOBAL_POSITION_INT")
+    assert abs(pos.lat / 1e7 - HOME[0]) < 1e-6 and abs(pos.lon / 1e7 - HOME[1]) < 1e-6
+    assert abs(pos.alt / 1000 - HOME[2]) < 0.01 and pos.relative_alt == 0
+    home = gcs.expect("HOME_POSITION")
+    assert (home.latitude, home.longitude) == (round(HOME[0] * 1e7), round(HOME[1] * 1e7))
+    assert gcs.expect("EXTENDED_SYS_STATE").landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND
+    assert gcs.expect("SYS_STATUS").battery_remaining == 100
+    for kind in ("ATTITUDE", "LOCAL_POSITION_NED", "MISSION_CURRENT"):
+        gcs.expect(kind)
+
+
+def test_arm_refused_before_position(sitl):
+    _, gcs = connected(sitl, "--gps-delay", "100000")
+    assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == \
+        mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+    gcs.expect("STATUSTEXT", condition=lambda m: "Need 3D Fix" in m.text)
+    assert gcs.expect("GPS_RAW_INT").fix_type < mavlink.GPS_FIX_TYPE_3D_FIX
+    assert gcs.set_mode(GUIDED) == mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+
+
+def test_commands_refused_with_a_reason(sitl):
+    _, gcs = connected(sitl, "--speedup", "20")
+    gcs.wait_position()
+    assert gcs.set_mode(AUTO) == mavlink.MAV_RESULT_DENIED  # no mission
+    gcs.expect("STATUSTEXT", condition=lambda m: "no mission" in m.text)
+    assert gcs.set_mode(GUIDED) == mavlink.MAV_RESULT_ACCEPTED
+    assert gcs.command(mavlink.MAV_CMD_NAV_TAKEOFF, *[0] * 6, 10) == mavlink.MAV_RESULT_DENIED
+    gcs.expect("STATUSTEXT", condition=lambda m: "arm motors first" in m.text)
+    assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED
+    assert gcs.command(mavlink.MAV_CMD_MISSION_START) == mavlink.MAV_RESULT_DENIED
+    assert gcs.command(42424) == mavlink.MAV_RESULT_UNSUPPORTED
+
+
+# ----- mission protocol -----
+@pytest.mark.parametrize("style, request_type", [("ardupilot", "MISSION_REQUEST"),
+                                                 ("px4", "MISSION_REQUEST_INT")])
+def test_upload_in_both_request_styles_and_download(sitl, style, request_type):
+    _, gcs = connected(sitl, "--request-style", style)
+    mission = square_mission()
+    result, requests = gcs.upload(mission, use_float=style == "ardupilot")
+    assert result == mavlink.MAV_MISSION_ACCEPTED
+    assert requests == {request_type}
+    got = gcs.download()
+    tolerance = 50 if style == "ardupilot" else 0  # MISSION_ITEM carries float32 degrees
+    assert len(got) == len(mission)
+    assert (got[0].x, got[0].y, got[0].z) == (round(HOME[0] * 1e7), round(HOME[1] * 1e7), HOME[2])
+    for sent, received in zip(mission[1:], got[1:]):
+        assert (received.command, received.z) == (sent["command"], pytest.approx(sent["z"]))
+        assert abs(received.x - sent["x"]) <= tolerance
+        assert abs(received.y - sent["y"]) <= tolerance
+    floats = gcs.download(use_int=False)  # the deprecated request gets MISSION_ITEM, in degrees
+    assert [m.get_type() for m in floats] == ["MISSION_ITEM"] * len(mission)
+    assert floats[2].x == pytest.approx(mission[2]["x"] / 1e7, abs=1e-6)
+
+
+def test_upload_errors_get_the_right_ack_codes(sitl):
+    _, gcs = connected(sitl, "--max-items", "50")
+    acks = lambda: gcs.expect("MISSION_ACK").type  # noqa: E731
+    # an item out of sequence is answered, and the transfer goes on (ArduPilot)
+    gcs.mav.mission_count_send(1, 1, 2)
+    first = gcs.expect(["MISSION_REQUEST", "MISSION_REQUEST_INT"])
+    assert first.seq == 0
+    gcs.send_item(item(1, mavlink.MAV_CMD_NAV_TAKEOFF, z=5))
+    assert acks() == mavlink.MAV_MISSION_INVALID_SEQUENCE
+    gcs.send_item(item(0, mavlink.MAV_CMD_NAV_WAYPOINT))
+    assert gcs.expect(["MISSION_REQUEST", "MISSION_REQUEST_INT"],
+                      condition=lambda m: m.seq == 1).seq == 1
+    # an unsupported frame ends the transfer
+    gcs.send_item(item(1, mavlink.MAV_CMD_NAV_WAYPOINT, frame=mavlink.MAV_FRAME_LOCAL_NED))
+    assert acks() == mavlink.MAV_MISSION_UNSUPPORTED_FRAME
+    mission = [item(0, mavlink.MAV_CMD_NAV_WAYPOINT), item(1, mavlink.MAV_CMD_NAV_LOITER_TURNS)]
+    assert gcs.upload(mission)[0] == mavlink.MAV_MISSION_UNSUPPORTED
+    gcs.mav.mission_count_send(1, 1, 3, mavlink.MAV_MISSION_TYPE_FENCE)
+    assert acks() == mavlink.MAV_MISSION_UNSUPPORTED
+    gcs.mav.mission_count_send(1, 1, 51)
+    assert acks() == mavlink.MAV_MISSION_NO_SPACE
+    # a second GCS may not upload while the first is uploading
+    gcs.mav.mission_count_send(1, 1, 3)
+    gcs.expect(["MISSION_REQUEST", "MISSION_REQUEST_INT"])
+    other = Gcs(gcs.port, sysid=200)
+    other.mav.mission_count_send(1, 1, 2)
+    assert other.expect("MISSION_ACK").type == mavlink.MAV_MISSION_DENIED
+    # the silent upload is cancelled; the stored mission is untouched (still empty)
+    assert gcs.expect("MISSION_ACK", timeout=30).type == mavlink.MAV_MISSION_OPERATION_CANCELLED
+    assert len(gcs.download()) == 1
+    gcs.mav.mission_clear_all_send(1, 1)
+    assert acks() == mavlink.MAV_MISSION_ACCEPTED
+
+
+def test_independent_client_reads_the_mission_into_a_waypoint_file(sitl, tmp_path):
+    """pymavlink's own mavwp.MAVWPLoader holds the downloaded mission and writes it as a QGC
+    WPL 110 file; the file read back is the mission we uploaded."""
+    _, gcs = connected(sitl, "--speedup", "5")
+    mission = square_mission()
+    assert gcs.upload(mission)[0] == mavlink.MAV_MISSION_ACCEPTED
+    loader = mavwp.MAVWPLoader(target_system=1, target_component=1)
+    for received in gcs.download(use_int=False):
+        loader.add(received)
+    path = tmp_path / "mission.waypoints"
+    loader.save(str(path))
+    assert path.read_text().startswith("QGC WPL 110")
+    reread = mavwp.MAVWPLoader()
+    assert reread.load(str(path)) == len(mission)
+    for sent in mission[1:]:
+        wp = reread.wp(sent["seq"])
+        assert wp.command == sent["command"]
+        assert wp.x == pytest.approx(sent["x"] / 1e7, abs=1e-6)
+        assert wp.y == pytest.approx(sent["y"] / 1e7, abs=1e-6)
+
+
+# ----- flight -----
+def test_short_mission_flies_every_item_in_order_then_lands(sitl):
+    _, gcs = connected(sitl, "--speedup", "40")
+    mission = square_mission()
+    assert gcs.upload(mission)[0] == mavlink.MAV_MISSION_ACCEPTED
+    gcs.wait_position()
+    assert gcs.set_mode(GUIDED) == mavlink.MAV_RESULT_ACCEPTED
+    assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED
+    assert gcs.command(mavlink.MAV_CMD_MISSION_START) == mavlink.MAV_RESULT_ACCEPTED
+    reached = []
+    while len(reached) < len(mission) - 1:
+        reached.append(gcs.expect("MISSION_ITEM_REACHED").seq)
+    assert reached == list(range(1, len(mission)))
+    hb = gcs.expect("HEARTBEAT", condition=lambda m: not m.base_mode
+                    & mavlink.MAV_MODE_FLAG_SAFETY_ARMED, what="a disarmed heartbeat")
+    assert hb.custom_mode == AUTO
+    pos = gcs.expect("GLOBAL_POSITION_INT")
+    assert pos.relative_alt == 0
+    lat, lon = mission[-1]["x"], mission[-1]["y"]
+    assert abs(pos.lat - lat) < 50 and abs(pos.lon - lon) < 50  # within ~0.5 m
+    assert gcs.expect("EXTENDED_SYS_STATE").landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND
+    current = gcs.expect("MISSION_CURRENT")
+    assert (current.seq, current.mission_state) == (5, mavlink.MISSION_STATE_COMPLETE)
+
+
+def test_guided_takeoff_then_rtl_lands_at_home_and_disarms(sitl):
+    _, gcs = connected(sitl, "--speedup", "40")
+    gcs.wait_position()
+    assert gcs.set_mode(GUIDED) == mavlink.MAV_RESULT_ACCEPTED
+    assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED
+    assert gcs.command(mavlink.MAV_CMD_NAV_TAKEOFF, *[0] * 6, 12) == mavlink.MAV_RESULT_ACCEPTED
+    gcs.expect("GLOBAL_POSITION_INT", condition=lambda m: m.relative_alt > 11_000)
+    assert gcs.command(mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH) == mavlink.MAV_RESULT_ACCEPTED
+    gcs.expect("HEARTBEAT", condition=lambda m: not m.base_mode
+               & mavlink.MAV_MODE_FLAG_SAFETY_ARMED and m.custom_mode == RTL)
+    pos = gcs.expect("GLOBAL_POSITION_INT")
+    assert pos.relative_alt == 0 and abs(pos.lat - round(HOME[0] * 1e7)) < 20
+
+
+# ----- faults -----
+def lost_fraction(gcs: Gcs, messages: int = 150) -> float:
+    """Fraction of the SITL's packets that never arrived, from gaps in its sequence numbers."""
+    seqs = []
+    while len(seqs) < messages:
+        msg = gcs.expect(["HEARTBEAT", "GLOBAL_POSITION_INT", "ATTITUDE", "SYS_STATUS",
+                          "GPS_RAW_INT", "LOCAL_POSITION_NED", "EXTENDED_SYS_STATE",
+                          "MISSION_CURRENT", "HOME_POSITION"])
+        seqs.append(msg.get_seq())
+    sent = 1 + sum((b - a) % 256 for a, b in zip(seqs, seqs[1:]))
+    return 1 - len(seqs) / sent
+
+
+def test_packet_loss_flag_drops_packets_each_way(sitl):
+    _, clean = connected(sitl, "--speedup", "10")
+    assert lost_fraction(clean) == 0
+    _, lossy = connected(sitl, "--speedup", "10", "--loss-out", "0.4", "--seed", "3")
+    assert 0.25 < lost_fraction(lossy) < 0.55
+    _, deaf = connected(sitl, "--loss-in", "0.5", "--seed", "4")
+    answered = 0
+    for i in range(60):
+        deaf.mav.command_long_send(1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, i,
+                                   mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0)
+        answered += deaf.recv("COMMAND_ACK", timeout=0.5) is not None
+    assert 15 < answered < 45
+
+
+def test_reboot_mid_upload_forgets_it_and_comes_back(sitl):
+    _, gcs = connected(sitl, "--reboot-after-items", "3")
+    mission = square_mission()
+    gcs.mav.mission_count_send(1, 1, len(mission))
+    for _ in range(3):
+        gcs.send_item(mission[gcs.expect(["MISSION_REQUEST", "MISSION_REQUEST_INT"]).seq])
+    gcs.expect("STATUSTEXT", condition=lambda m: m.text.startswith("ArduCopter"),
+               what="the boot banner")
+    assert len(gcs.download()) == 1  # nothing half-stored
+    assert gcs.upload(mission)[0] == mavlink.MAV_MISSION_ACCEPTED  # reboots only once
+    assert len(gcs.download()) == len(mission)
+
+
+def test_sigusr1_reboots_mid_mission(sitl):
+    proc, gcs = connected(sitl, "--speedup", "20")
+    mission = square_mission()
+    assert gcs.upload(mission)[0] == mavlink.MAV_MISSION_ACCEPTED
+    gcs.wait_position()
+    assert gcs.set_mode(GUIDED) == mavlink.MAV_RESULT_ACCEPTED
+    assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED
+    assert gcs.command(mavlink.MAV_CMD_MISSION_START) == mavlink.MAV_RESULT_ACCEPTED
+    assert gcs.expect("MISSION_ITEM_REACHED").seq == 1
+    os.kill(proc.popen.pid, signal.SIGUSR1)
+    hb = gcs.expect("HEARTBEAT", condition=lambda m: m.get_seq() < 5, what="a fresh boot")
+    assert not hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+    assert len(gcs.download()) == 1
+
+
+# ----- failsafes -----
+def test_geofence_breach_returns_home(sitl):
+    _, gcs = connected(sitl, "--speedup", "40", "--geofence-radius", "25")
+    mission = square_mission()
+    assert gcs.upload(mission)[0] == mavlink.MAV_MISSION_ACCEPTED
+    gcs.wait_position()
+    gcs.set_mode(GUIDED)
+    gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    assert gcs.command(mavlink.MAV_CMD_MISSION_START) == mavlink.MAV_RESULT_ACCEPTED
+    gcs.expect("STATUSTEXT", condition=lambda m: "Fence breached" in m.text)
+    hb = gcs.expect("HEARTBEAT", condition=lambda m: not m.base_mode
+                    & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
+    assert hb.custom_mode == RTL
+    pos = gcs.expect("GLOBAL_POSITION_INT")
+    assert abs(pos.lat - round(HOME[0] * 1e7)) < 20 and abs(pos.lon - round(HOME[1] * 1e7)) < 20
+
+
+def test_low_battery_returns_home(sitl):
+    _, gcs = connected(sitl, "--speedup", "100", "--battery-capacity", "1500")
+    gcs.wait_position()
+    gcs.set_mode(GUIDED)
+    gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    assert gcs.command(mavlink.MAV_CMD_NAV_TAKEOFF, *[0] * 6, 10) == mavlink.MAV_RESULT_ACCEPTED
+    gcs.expect("STATUSTEXT", condition=lambda m: "Battery 1 is low: RTL" in m.text, timeout=60)
+    assert gcs.expect("SYS_STATUS").battery_remaining <= 20
+    hb = gcs.expect("HEARTBEAT", condition=lambda m: not m.base_mode
+                    & mavlink.MAV_MODE_FLAG_SAFETY_ARMED, what="landing and disarming")
+    assert hb.custom_mode == RTL and not any("critical" in t for t in gcs.texts)
+
+
+# ----- signing -----
+def test_signing_rejects_unsigned_and_accepts_signed_uploads(sitl):
+    proc, port = sitl("--signing-key", KEY.hex())
+    unsigned = Gcs(port)
+    unsigned.connect()  # heartbeats are let through, and ours come signed
+    assert unsigned.expect("HEARTBEAT").get_signed() is False  # (no key here to check with)
+    unsigned.mav.mission_count_send(1, 1, 3)
+    unsigned.expect("STATUSTEXT", condition=lambda m: "Rejected unsigned MISSION_COUNT" in m.text)
+    assert unsigned.recv(["MISSION_REQUEST", "MISSION_REQUEST_INT"], timeout=2) is None
+    forged = Gcs(port, key=bytes(32))
+    forged.connect()
+    forged.mav.command_long_send(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0,
+                                 0, 0)
+    forged.expect("STATUSTEXT", condition=lambda m: "badly signed COMMAND_LONG" in m.text)
+    signed = Gcs(port, key=KEY)
+    signed.connect()
+    assert signed.expect("HEARTBEAT").get_signed() is True
+    assert signed.upload(square_mission())[0] == mavlink.MAV_MISSION_ACCEPTED
+    assert "rejected unsigned MISSION_COUNT" in proc.output()
+
+
+# ----- command line -----
+def test_bad_flags_and_busy_port_give_clear_errors():
+    bad = subprocess.run([SITL, "--address", "udpin:8.8.8.8:14550"], capture_output=True,
+                         text=True, timeout=60)
+    assert bad.returncode == 2 and "not on the loopback interface" in bad.stderr
+    bad = subprocess.run([SITL, "--loss", "1.5"], capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "probability must be between 0.0 and 1.0" in bad.stderr
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as taken:
+        taken.bind(("127.0.0.1", 0))
+        port = taken.getsockname()[1]
+        busy = subprocess.run([SITL, "--address", f"udpin:127.0.0.1:{port}"],
+                              capture_output=True, text=True, timeout=60)
+    assert busy.returncode == 1 and "cannot open" in busy.stderr
+
+
+def test_sigterm_shuts_down_cleanly(sitl):
+    proc, _ = connected(sitl)
+    proc.popen.send_signal(signal.SIGTERM)
+    assert proc.popen.wait(timeout=TIMEOUT) == 0
+    assert "shutting down" in proc.output()
