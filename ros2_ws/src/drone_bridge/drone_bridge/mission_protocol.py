@@ -68,7 +68,7 @@ class Timing:
     message_timeout: float = 1.5
     item_timeout: float = 0.25
     retries: int = 5
-    min_retransmit: float = 0.03  # never retransmit sooner than this, however fast the link
+    min_retransmit: float = 0.02  # never retransmit sooner than this, however fast the link
 
 
 @dataclass
@@ -83,10 +83,13 @@ class TransferReport:
     request_kinds: set[str] = field(default_factory=set)
     tolerated_acks: list[str] = field(default_factory=list)
     highest_request: int = -1  # upload: the highest item the vehicle asked for
+    highest_sent: int = -1  # upload: the highest item we sent
+    inferred_requests: int = 0  # upload: lost requests answered from an INVALID_SEQUENCE ack
 
 
-class _RttEstimator:
-    """Smoothed round-trip time (RFC 6298 style), to retransmit early on fast links."""
+class RttEstimator:
+    """Smoothed round-trip time of a link (RFC 6298 style), to retransmit early on fast links.
+    One per link: every request/answer exchange on it (mission messages, commands) may feed it."""
 
     def __init__(self) -> None:
         self.srtt: float | None = None
@@ -102,20 +105,21 @@ class _RttEstimator:
     def timeout(self, floor: float, ceiling: float) -> float:
         if self.srtt is None:
             return ceiling
-        return max(floor, min(ceiling, self.srtt + 4 * self.rttvar + 0.01))
+        return max(floor, min(ceiling, self.srtt + 4 * self.rttvar + 0.005))
 
 
 class MissionClient:
     """Mission transfers with one vehicle (target system/component) over a connection."""
 
     def __init__(self, conn: mavutil.mavfile, target_system: int, target_component: int = 1,
-                 timing: Timing = Timing(), log: Callable[[str], None] | None = None):
+                 timing: Timing = Timing(), log: Callable[[str], None] | None = None,
+                 rtt: RttEstimator | None = None):
         self.conn = conn
         self.target_system = target_system
         self.target_component = target_component
         self.timing = timing
         self.log = log or (lambda text: None)
-        self._rtt = _RttEstimator()
+        self._rtt = rtt or RttEstimator()
 
     # ---- plumbing ----
     def _ours(self, msg) -> bool:
@@ -176,7 +180,7 @@ class MissionClient:
         try:
             self._serve_requests(items, report)
         except MissionError as exc:
-            exc.maybe_complete = bool(items) and report.highest_request == len(items) - 1
+            exc.maybe_complete = bool(items) and report.highest_sent == len(items) - 1
             raise
         report.seconds = time.monotonic() - start
         return report
@@ -184,37 +188,51 @@ class MissionClient:
     def _serve_requests(self, items: list[MissionItem], report: TransferReport) -> None:
         """MISSION_COUNT, then answer every request until the vehicle accepts."""
         count = len(items)
+        current: int | None = None  # the item last sent; None while only MISSION_COUNT went out
+        resent = False  # `current` (or the count) went out again on silence
 
-        def send_count() -> None:
-            self.conn.mav.mission_count_send(self.target_system, self.target_component, count,
-                                             MISSION_TYPE_MISSION)
+        def send(seq: int | None) -> None:
+            if seq is None:
+                self.conn.mav.mission_count_send(self.target_system, self.target_component,
+                                                 count, MISSION_TYPE_MISSION)
+            else:
+                self._send_item(items[seq])
+                report.highest_sent = max(report.highest_sent, seq)
 
-        resend, timeout = send_count, self.timing.message_timeout
         progress_at = sent_at = time.monotonic()
-        resent = False
-        send_count()
+        send(None)
         while True:
+            timeout = self.timing.message_timeout if current is None else self.timing.item_timeout
             budget_end = progress_at + (self.timing.retries + 1) * timeout
             msg = self._recv(("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"),
                              min(budget_end, sent_at + self._retransmit_after(timeout)))
             if msg is None:
                 if time.monotonic() >= budget_end:
-                    where = ("MISSION_COUNT" if report.highest_request < 0
-                             else f"item {report.highest_request}")
+                    where = "MISSION_COUNT" if current is None else f"item {current}"
                     raise MissionTimeout(f"upload: vehicle silent after {where} "
                                          f"({report.retransmissions} resends)")
-                resend()
+                send(current)
                 sent_at, resent = time.monotonic(), True
                 report.retransmissions += 1
             elif msg.get_type() == "MISSION_ACK":
                 if msg.type == mavlink.MAV_MISSION_ACCEPTED:
-                    if count == 0 or report.highest_request == count - 1:
+                    if count == 0 or report.highest_sent == count - 1:
                         return
                     continue  # a stale ack from an earlier transfer
-                if msg.type == mavlink.MAV_MISSION_INVALID_SEQUENCE and report.highest_request >= 0:
-                    report.tolerated_acks.append(mission_result_name(msg.type))
-                    continue
-                raise MissionRejected(msg.type, "upload")
+                if msg.type != mavlink.MAV_MISSION_INVALID_SEQUENCE or current is None:
+                    raise MissionRejected(msg.type, "upload")
+                report.tolerated_acks.append(mission_result_name(msg.type))
+                if resent and current + 1 < count:
+                    # A resent `current` was refused as out of sequence: the vehicle holds it
+                    # (it never wants an item past the last we sent) and its request for the
+                    # next one was lost. Answer that request now rather than wait for the
+                    # vehicle's re-request timer (ArduPilot does not re-request after this
+                    # ack); a wrong guess only earns another INVALID_SEQUENCE.
+                    current += 1
+                    send(current)
+                    progress_at = sent_at = time.monotonic()
+                    resent = False
+                    report.inferred_requests += 1
             elif not 0 <= msg.seq < count:
                 self.log(f"upload: vehicle asked for item {msg.seq} of {count}; ignored")
             else:
@@ -225,10 +243,9 @@ class MissionClient:
                     report.highest_request, progress_at = msg.seq, time.monotonic()
                 else:
                     report.duplicate_requests += 1
-                item = items[msg.seq]
-                self._send_item(item)
+                current = msg.seq
+                send(current)
                 sent_at, resent = time.monotonic(), False
-                resend, timeout = (lambda item=item: self._send_item(item)), self.timing.item_timeout
 
     def download(self) -> tuple[list[MissionItem], TransferReport]:
         """Read the vehicle's mission: MISSION_REQUEST_LIST, COUNT, one request per item."""

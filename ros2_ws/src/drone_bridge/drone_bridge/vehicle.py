@@ -17,7 +17,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
 from drone_bridge.mission import Mission  # noqa: E402
-from drone_bridge.mission_protocol import MissionClient, Timing  # noqa: E402
+from drone_bridge.mission_protocol import MissionClient, RttEstimator, Timing  # noqa: E402
 
 mavlink = mavutil.mavlink
 GCS_SYSTEM_ID = 255
@@ -108,6 +108,7 @@ class Vehicle:
         self._last_gcs_heartbeat = 0.0
         self._progress_last_seq: int | None = None  # set while a mission is being flown
         self.mission = None  # MissionClient once connected
+        self.rtt = RttEstimator()  # of this link, shared by commands and mission transfers
 
     # ---- connection ----
     @property
@@ -135,8 +136,10 @@ class Vehicle:
             if msg is not None and self._is_autopilot(msg):
                 self.target_system, self.target_component = (msg.get_srcSystem(),
                                                              msg.get_srcComponent())
+                self.rtt = RttEstimator()
                 self.mission = MissionClient(self.conn, self.target_system,
-                                             self.target_component, self.timing, self.log)
+                                             self.target_component, self.timing, self.log,
+                                             self.rtt)
                 self._request_streams()
                 self.log(f"connected to system {self.target_system} on {self.address}")
                 return
@@ -245,13 +248,16 @@ class Vehicle:
         for confirmation in range(self.command_retries + 1):
             self.conn.mav.command_long_send(self.target_system, self.target_component, command,
                                             confirmation, *p)
-            deadline = time.monotonic() + timeout
+            sent_at = time.monotonic()
+            deadline = sent_at + timeout
             while (remaining := deadline - time.monotonic()) > 0:
                 ack = self.conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=remaining)
                 if ack is None or ack.command != command:
                     continue
                 if ack.get_srcSystem() != self.target_system:
                     continue
+                if confirmation == 0:  # Karn: only a first attempt times the link
+                    self.rtt.sample(time.monotonic() - sent_at)
                 if ack.result == mavlink.MAV_RESULT_IN_PROGRESS:
                     deadline = time.monotonic() + timeout
                     continue
@@ -322,21 +328,21 @@ class Vehicle:
             on_stage: Callable[[str], None] = lambda stage: None) -> list:
         """Upload and verify `mission`, then start it the way ArduCopter wants it.
 
-        On the ground: GUIDED, arm, take off, AUTO. Already flying (a plan replacing the
-        running one): GUIDED first so the vehicle holds position while the mission changes,
-        upload, set current item 1, AUTO. Calls on_stage("starting") once the mission is on
+        On the ground: wait for a position, GUIDED, upload, arm, take off, AUTO. Already
+        flying (a plan replacing the running one): GUIDED first so the vehicle holds position
+        while the mission changes, upload, set current item 1, AUTO. (GUIDED before the
+        upload also times the link, so the upload retransmits early from its first message.) Calls on_stage("starting") once the mission is on
         the vehicle. Returns the transfer reports."""
         self.check_link()
         self.track_progress(None)
         flying = self.telemetry.armed and not self.telemetry.on_ground
-        if flying:
-            self.set_mode("GUIDED")
+        if not flying:
+            self.wait_position(arm_timeout)  # ArduCopter enters GUIDED only with a position
+        self.set_mode("GUIDED")
         reports = self.mission.upload_verified(mission.items, attempts=attempts)
         self.mission.set_current(1)
         on_stage("starting")
         if not flying:
-            self.wait_position(arm_timeout)
-            self.set_mode("GUIDED")
             self.arm(arm_timeout)
             self.takeoff(mission.takeoff_altitude, takeoff_timeout)
         if speed:
