@@ -9,7 +9,8 @@ the candidate formula ``at_<goal> F`` asks the planner for. ``parse`` follows th
 
 Files in the model folder: ``model.safetensors`` (weights), ``config.json`` (``"kind":
 "baseline"``, sizes, the landmark classes), ``vocab.json`` (the n-gram features),
-``metrics.json`` (training figures).
+``metrics.json`` (training figures and, under ``dev_eval``, the ``ltl-eval`` figures on the
+fixed dev split).
 """
 from __future__ import annotations
 
@@ -30,6 +31,7 @@ from torch import nn
 
 from ltl_parser_node.data import (DEV_FRACTION, DEV_SEED, CityData, Example, load_city,
                                   split_by_trajectory)
+from ltl_parser_node.evaluate import EvaluationError, city_environment, evaluate
 from ltl_parser_node.model import Candidate
 from ltl_planner_node.ltl import proposition
 
@@ -255,12 +257,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     train_examples, dev_examples = split_by_trajectory(city.examples)
     config = TrainConfig(epochs=args.epochs, hidden=args.hidden, seed=args.seed)
     parser, metrics = train(city, train_examples, dev_examples, config)
+    try:
+        metrics["dev_eval"] = evaluate(parser, city, dev_examples,
+                                       city_environment(args.landmarks))
+    except EvaluationError as exc:
+        print(f"ltl-baseline: saved without a dev evaluation: {exc}", file=sys.stderr)
     save(parser, metrics, args.out)
+    dev_eval = metrics.get("dev_eval")
     print(f"{city.city}: {metrics['train_examples']} train / {metrics['dev_examples']} dev rows, "
           f"{metrics['features']} features, loss {metrics['first_epoch_loss']:.3f} -> "
           f"{metrics['final_loss']:.3f}, goal classification train "
-          f"{metrics['train_goal_accuracy']:.3f} dev {metrics['dev_goal_accuracy']:.3f}, "
-          f"{metrics['train_seconds']:.1f} s -> {args.out}")
+          f"{metrics['train_goal_accuracy']:.3f} dev {metrics['dev_goal_accuracy']:.3f}"
+          + (f", planned dev goal-state accuracy {dev_eval['goal_accuracy']:.3f} edit distance "
+             f"{dev_eval['edit_distance']:.2f}" if dev_eval else "")
+          + f", {metrics['train_seconds']:.1f} s -> {args.out}")
     return 0
 
 
