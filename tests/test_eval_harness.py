@@ -55,9 +55,17 @@ def test_scores_plans_against_trajectories_and_counts_failures(austin):
     shortest = plan(env.graph, f"{_prop(env, 7)} F", start).landmarks
     assert shortest[0] == "The Varsity Pizza" and shortest[-1] == "Circle with Towers"
 
-    with_fallback = evaluate(parser, city, examples, env, fallback=True)
+    with_fallback = evaluate(parser, city, examples, env, fallback=True, rows=True)
     assert (with_fallback["failures"], with_fallback["fallbacks"]) == (2, 1)
     assert with_fallback["goal_accuracy"] == pytest.approx(2 / 5)
+    rows = with_fallback["rows"]
+    assert [r["goal_correct"] for r in rows] == [True, False, False, True, False]
+    assert rows[0]["predicted"] == shortest and rows[0]["error"] is None
+    assert rows[0]["truth"] == ["The Varsity Pizza", "Circle with Towers"]
+    assert rows[2]["error"].startswith("parse:") and rows[4]["error"] == "parse: no candidate"
+    assert rows[3]["postfix"] == f"{_prop(env, 7)} F"
+    plan_error = evaluate(parser, city, examples[3:4], env, rows=True)["rows"][0]
+    assert plan_error["error"].startswith("plan:") and "at_no_such_place" in plan_error["error"]
 
 
 def test_trajectories_off_the_map_are_a_clear_error(austin):

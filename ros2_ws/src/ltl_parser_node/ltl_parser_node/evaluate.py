@@ -19,6 +19,7 @@ import argparse
 import json
 import sys
 import time
+from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 from typing import Sequence
@@ -100,50 +101,82 @@ def _start_cells(city: CityData, examples: Sequence[Example], env: Environment) 
     return cells
 
 
+@dataclass(frozen=True)
+class Outcome:
+    """What happened to one row: the planned candidate (rank in the n-best) or the error."""
+
+    postfix: str | None
+    rank: int | None
+    landmarks: list[str] | None
+    error: str | None  # "parse: ..." or "plan: ..." when the row failed
+
+
+class _Planner:
+    """Plans on one map, remembering each (postfix, start) answer: rows repeat them a lot."""
+
+    def __init__(self, env: Environment):
+        self.env = env
+        self.answers: dict[tuple[str, int], list[str] | PlanningError] = {}
+
+    def landmarks(self, postfix: str, start: int) -> list[str] | PlanningError:
+        key = (postfix, start)
+        if key not in self.answers:
+            try:
+                self.answers[key] = plan(self.env.graph, postfix, start).landmarks
+            except PlanningError as exc:
+                self.answers[key] = exc
+        return self.answers[key]
+
+
+def _outcome(parser, utterance: str, start: int, planner: _Planner, fallback: bool) -> Outcome:
+    try:
+        candidates = list(parser.parse(utterance))
+    except Exception as exc:  # any parser error is that row's failure, never the run's end
+        return Outcome(None, None, None, f"parse: {exc}")
+    if not candidates:
+        return Outcome(None, None, None, "parse: no candidate")
+    first_error = None
+    for rank, candidate in enumerate(candidates if fallback else candidates[:1]):
+        result = planner.landmarks(candidate.postfix, start)
+        if not isinstance(result, PlanningError):
+            return Outcome(candidate.postfix, rank, result, None)
+        first_error = first_error or f"plan: {result}"
+    return Outcome(candidates[0].postfix, None, None, first_error)
+
+
 def evaluate(parser, city_data: CityData, examples: Sequence[Example], env: Environment, *,
-             fallback: bool = False) -> dict:
+             fallback: bool = False, rows: bool = False) -> dict:
     """Score ``parser`` on ``examples`` of a city whose map is ``env``.
 
     Returns the ``metrics.summarize`` keys plus ``parse_failures``, ``plan_failures``,
-    ``fallbacks`` (rows planned from a later candidate; 0 unless ``fallback``) and ``seconds``.
+    ``fallbacks`` (rows planned from a later candidate; 0 unless ``fallback``) and ``seconds``;
+    with ``rows``, also ``rows``: per row the utterance, true and planned landmarks, the planned
+    postfix, whether the goal was right, and the error.
     """
     started = time.perf_counter()
     cells = _start_cells(city_data, examples, env)
     names = city_data.names_by_id
-    plans: dict[tuple[str, int], list[str] | PlanningError] = {}
-
-    def planned(postfix: str, start: int) -> list[str] | PlanningError:
-        key = (postfix, start)
-        if key not in plans:
-            try:
-                plans[key] = plan(env.graph, postfix, start).landmarks
-            except PlanningError as exc:
-                plans[key] = exc
-        return plans[key]
-
+    planner = _Planner(env)
     scores: list[RowScore] = []
-    parse_failures = plan_failures = fallbacks = 0
+    outcomes: list[Outcome] = []
     for ex in examples:
-        truth = [names[i] for i in ex.trajectory]
-        try:
-            candidates = list(parser.parse(ex.utterance))
-        except Exception:  # any parser error is that row's failure, never the run's end
-            candidates = []
-        if not candidates:
-            parse_failures += 1
-            scores.append(score_row(None, truth))
-            continue
-        predicted = None
-        for rank, candidate in enumerate(candidates if fallback else candidates[:1]):
-            result = planned(candidate.postfix, cells[ex.trajectory[0]])
-            if not isinstance(result, PlanningError):
-                predicted, fallbacks = result, fallbacks + (rank > 0)
-                break
-        plan_failures += predicted is None
-        scores.append(score_row(predicted, truth))
-    return {**summarize(scores), "parse_failures": parse_failures,
-            "plan_failures": plan_failures, "fallbacks": fallbacks,
-            "seconds": round(time.perf_counter() - started, 3)}
+        outcome = _outcome(parser, ex.utterance, cells[ex.trajectory[0]], planner, fallback)
+        outcomes.append(outcome)
+        scores.append(score_row(outcome.landmarks, [names[i] for i in ex.trajectory]))
+    result = {**summarize(scores),
+              "parse_failures": sum(o.error is not None and o.error.startswith("parse")
+                                    for o in outcomes),
+              "plan_failures": sum(o.error is not None and o.error.startswith("plan")
+                                   for o in outcomes),
+              "fallbacks": sum(bool(o.rank) for o in outcomes),
+              "seconds": round(time.perf_counter() - started, 3)}
+    if rows:
+        result["rows"] = [{"utterance": ex.utterance, "path_key": ex.path_key,
+                           "truth": [names[i] for i in ex.trajectory],
+                           "predicted": o.landmarks, "postfix": o.postfix,
+                           "goal_correct": sc.goal_correct, "error": o.error}
+                          for ex, o, sc in zip(examples, outcomes, scores)]
+    return result
 
 
 def select_split(examples: list[Example], split: str) -> list[Example]:
@@ -157,7 +190,8 @@ def select_split(examples: list[Example], split: str) -> list[Example]:
 
 
 def evaluate_files(landmarks: Path, tsv: Path, model: Path | None, *, split: str = "all",
-                   fallback: bool = False, models_dir: Path = MODELS_DIR) -> dict:
+                   fallback: bool = False, rows: bool = False,
+                   models_dir: Path = MODELS_DIR) -> dict:
     """Load a city's files and its parser (``model``, or the city's baseline when None), score."""
     try:
         city = load_city(landmarks, tsv)
@@ -173,7 +207,8 @@ def evaluate_files(landmarks: Path, tsv: Path, model: Path | None, *, split: str
     except ValueError as exc:
         raise EvaluationError(str(exc)) from exc
     env = city_environment(landmarks)
-    result = evaluate(parser, city, select_split(city.examples, split), env, fallback=fallback)
+    result = evaluate(parser, city, select_split(city.examples, split), env, fallback=fallback,
+                      rows=rows)
     return {"city": city.city, "split": split, "model": str(model_dir),
             "kind": type(parser).__name__, "malformed": city.malformed, "fallback": fallback,
             **result}
@@ -257,8 +292,8 @@ def city_dirs(data_dir: Path) -> list[Path]:
     return found
 
 
-def evaluate_all(data_dir: Path, model_root: Path | None, *, split: str,
-                 fallback: bool) -> dict[str, dict]:
+def evaluate_all(data_dir: Path, model_root: Path | None, *, split: str, fallback: bool,
+                 rows: bool = False) -> dict[str, dict]:
     """Every city of ``data_dir``: its baseline (``model_root`` None) or model_root/<city>;
     a city that cannot be scored (say, no model) gets {"city", "error"} instead."""
     results = {}
@@ -266,7 +301,7 @@ def evaluate_all(data_dir: Path, model_root: Path | None, *, split: str,
         model = None if model_root is None else Path(model_root) / directory.name
         try:
             result = evaluate_files(directory / "landmarks.json", directory / "train.tsv",
-                                    model, split=split, fallback=fallback)
+                                    model, split=split, fallback=fallback, rows=rows)
         except EvaluationError as exc:  # one city's missing model must not hide the others
             results[directory.name] = {"city": directory.name, "error": str(exc)}
             continue
@@ -291,6 +326,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                     help="all rows, or the train / dev part of the fixed split by trajectory")
     ap.add_argument("--fallback", action="store_true",
                     help="when the best candidate cannot be planned, plan the next one")
+    ap.add_argument("--rows", action="store_true",
+                    help="put every row's prediction and error into the --json output")
     args = ap.parse_args(argv)
     if args.all is None and (args.landmarks is None or args.tsv is None):
         ap.error("give --landmarks and --tsv, or --all DATA_DIR")
@@ -301,10 +338,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.all is None:
             payload = evaluate_files(args.landmarks, args.tsv, model, split=args.split,
-                                     fallback=args.fallback)
+                                     fallback=args.fallback, rows=args.rows)
             print(format_city(payload))
         else:
-            cities = evaluate_all(args.all, model, split=args.split, fallback=args.fallback)
+            cities = evaluate_all(args.all, model, split=args.split, fallback=args.fallback,
+                                  rows=args.rows)
             label = "baseline" if args.baseline else "model"
             print(format_details(cities))
             print(f"\nGoal-state accuracy (%), ours on the {args.split} rows of train.tsv, the "
