@@ -32,12 +32,12 @@ def free_udp_port() -> int:
         return s.getsockname()[1]
 
 
-def start_sitl(spawn, *flags: str) -> str:
-    """drone-sitl on a free port; returns the address the GCS side connects to."""
+def start_sitl(spawn, *flags: str):
+    """drone-sitl on a free port: (the address a ground station connects to, the process)."""
     port = free_udp_port()
-    spawn(SITL, "--address", f"udpin:127.0.0.1:{port}", "--home", ",".join(map(str, HOME)),
-          *flags, name="drone-sitl")
-    return f"udpout:127.0.0.1:{port}"
+    process = spawn(SITL, "--address", f"udpin:127.0.0.1:{port}", "--home",
+                    ",".join(map(str, HOME)), *flags, name="drone-sitl")
+    return f"udpout:127.0.0.1:{port}", process
 
 
 def route(n: int) -> list[tuple[float, float]]:
@@ -87,7 +87,7 @@ def as_rows(items: list[MissionItem]) -> list[tuple]:
 @pytest.mark.parametrize("style, request_kind", [("ardupilot", "MISSION_REQUEST"),
                                                  ("px4", "MISSION_REQUEST_INT")])
 def test_upload_in_both_request_styles_reads_back_the_same(spawn, style, request_kind) -> None:
-    address = start_sitl(spawn, "--request-style", style)
+    address, _ = start_sitl(spawn, "--request-style", style)
     vehicle = connected(address)
     mission = build_mission(route(30), 25.0)
     upload, verify = vehicle.mission.upload_verified(mission.items)
@@ -101,7 +101,7 @@ def test_upload_in_both_request_styles_reads_back_the_same(spawn, style, request
 
 
 def test_an_independent_client_downloads_what_the_bridge_uploaded(spawn) -> None:
-    address = start_sitl(spawn)
+    address, _ = start_sitl(spawn)
     vehicle = connected(address)
     mission = build_mission(route(12), 40.0, "rtl")
     vehicle.mission.upload_verified(mission.items)
@@ -111,7 +111,7 @@ def test_an_independent_client_downloads_what_the_bridge_uploaded(spawn) -> None
 
 
 def test_twenty_percent_loss_each_way_still_uploads_and_verifies(spawn) -> None:
-    address = start_sitl(spawn, "--loss", "0.2", "--seed", "7")
+    address, _ = start_sitl(spawn, "--loss", "0.2", "--seed", "7")
     vehicle = connected(address)
     mission = build_mission(route(60), 30.0)
     upload, verify = vehicle.mission.upload_verified(mission.items, attempts=3)
@@ -121,7 +121,7 @@ def test_twenty_percent_loss_each_way_still_uploads_and_verifies(spawn) -> None:
 
 
 def test_reboot_mid_upload_is_recovered_by_starting_over(spawn) -> None:
-    address = start_sitl(spawn, "--reboot-after-items", "10")
+    address, _ = start_sitl(spawn, "--reboot-after-items", "10")
     vehicle = connected(address)
     mission = build_mission(route(40), 30.0)
     vehicle.mission.upload_verified(mission.items, attempts=3)
@@ -132,7 +132,7 @@ def test_reboot_mid_upload_is_recovered_by_starting_over(spawn) -> None:
 
 
 def test_signed_vehicle_rejects_an_unsigned_uploader_and_accepts_a_signed_one(spawn) -> None:
-    address = start_sitl(spawn, "--signing-key", KEY_HEX)
+    address, _ = start_sitl(spawn, "--signing-key", KEY_HEX)
     mission = build_mission(route(5), 30.0)
     unsigned = connected(address, timing=Timing(message_timeout=0.3, retries=2))
     with pytest.raises(MissionTimeout, match="MISSION_COUNT"):
@@ -148,7 +148,7 @@ def test_signed_vehicle_rejects_an_unsigned_uploader_and_accepts_a_signed_one(sp
 
 
 def test_vehicle_errors_are_reported_by_their_mav_mission_result_name(spawn) -> None:
-    address = start_sitl(spawn, "--max-items", "8")
+    address, _ = start_sitl(spawn, "--max-items", "8")
     vehicle = connected(address)
     with pytest.raises(MissionRejected, match="MAV_MISSION_NO_SPACE") as too_long:
         vehicle.mission.upload(build_mission(route(20), 30.0).items)
@@ -161,7 +161,7 @@ def test_vehicle_errors_are_reported_by_their_mav_mission_result_name(spawn) -> 
 
 
 def test_clear_and_set_current(spawn) -> None:
-    address = start_sitl(spawn)
+    address, _ = start_sitl(spawn)
     vehicle = connected(address)
     mission = build_mission(route(4), 30.0)
     vehicle.mission.upload_verified(mission.items)

@@ -106,17 +106,19 @@ def _fly(args: argparse.Namespace, mission: Mission, out: _Printer) -> None:
         out("started", f"mission of {len(mission.items)} items started", total=len(mission.items))
         deadline = time.monotonic() + args.timeout
         announced = 0
-        while not vehicle.mission_done(mission):
-            if time.monotonic() > deadline:
-                raise VehicleError(f"mission not done after {args.timeout:g} s")
-            vehicle.check_link()
-            vehicle.pump(0.1)
+        while True:
             for seq in vehicle.telemetry.reached[announced:]:
                 item = mission.items[seq]
                 out("reached", f"reached item {seq}/{mission.last_seq} {item.name} "
                     f"{item.lat:.7f},{item.lon:.7f}", seq=seq, command=item.name,
                     lat=item.lat, lon=item.lon)
-            announced = len(vehicle.telemetry.reached)
+                announced += 1
+            if vehicle.mission_done(mission):
+                break
+            if time.monotonic() > deadline:
+                raise VehicleError(f"mission not done after {args.timeout:g} s")
+            vehicle.check_link()
+            vehicle.pump(0.1)
         out("done", f"mission done: {announced} items reached", reached=announced)
     finally:
         vehicle.close()
