@@ -41,6 +41,10 @@ from .ltl import FALSE, Formula
 
 NO_PROPS: frozenset[str] = frozenset()
 DEFAULT_MAX_EXPANSIONS = 200_000
+# Bound on a task's and its progressions' size: the LTL module's simplification does not make
+# every formula's progressions a finite set (some nestings of U and G grow a little each
+# step), and the recursive formula functions must stay far from Python's recursion limit.
+MAX_FORMULA_SIZE = 400
 
 
 @dataclass
@@ -67,6 +71,9 @@ def plan(graph: nx.Graph, formula: Formula | str, start: int, *,
     the landmark that blocks it where one can be named), or the expansion budget spent.
     """
     task = as_formula(formula)
+    if formula_size(task) > MAX_FORMULA_SIZE:
+        raise PlanningError(f"formula too long: {formula_size(task)} operators and operands "
+                            f"(at most {MAX_FORMULA_SIZE})")
     if start not in graph:
         raise PlanningError(f"start cell {start!r} is not a cell of the map graph")
     if max_expansions < 1:
@@ -100,6 +107,17 @@ def as_formula(formula: Formula | str) -> Formula:
 def trace(graph: nx.Graph, cells: Iterable[int]) -> list[frozenset[str]]:
     """The trace of a path: each cell's label, in order."""
     return [frozenset(graph.nodes[c].get("props", NO_PROPS)) for c in cells]
+
+
+def formula_size(f: Formula) -> int:
+    """Operators and operands in a formula (iterative: safe for any depth)."""
+    size, stack = 0, [f]
+    while stack:
+        g = stack.pop()
+        size += 1
+        if isinstance(g, tuple):
+            stack.extend(g[1:])
+    return size
 
 
 def has_next(f: Formula) -> bool:
@@ -202,6 +220,10 @@ class _Product:
     def intern(self, f: Formula) -> int:
         fid = self._ids.get(f)
         if fid is None:
+            if formula_size(f) > MAX_FORMULA_SIZE:
+                raise PlanningError(f"the formula {ltl.to_infix(self.formulas[self.task])} "
+                                    "cannot be planned: its progressions keep growing (until "
+                                    "and always nested too deeply)")
             fid = self._ids[f] = len(self.formulas)
             self.formulas.append(f)
             self.bounds.append(self._lower_bound.compile(f))

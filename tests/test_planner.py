@@ -1,0 +1,290 @@
+"""The product planner: known optimal answers on hand-made graphs, the paper's formulas on a real
+map, errors that say why, and a seeded randomised check against brute force and an explicit
+product built independently of the search."""
+from __future__ import annotations
+
+import itertools
+import math
+import random
+
+import networkx as nx
+import pytest
+
+from ltl_planner_node import ltl
+from ltl_planner_node.planner import (Plan, PlanningError, avoided, has_next, plan, required,
+                                      trace)
+from ros_graph import shared_data
+
+
+def labelled_graph(edges: list[tuple[int, int, float]], landmarks: dict[int, str]) -> nx.Graph:
+    """A graph with the map contract's attributes: landmark cells get `at_<name>`."""
+    graph = nx.Graph()
+    for u, v, length in edges:
+        graph.add_edge(u, v, length=float(length))
+    for cell in graph:
+        name = landmarks.get(cell)
+        graph.nodes[cell].update(props=frozenset({ltl.proposition(name)}) if name else frozenset(),
+                                 landmark=name)
+    return graph
+
+
+@pytest.fixture
+def loop() -> nx.Graph:
+    """0 -1- 1(A) -1- 2 -1- 3(B) on top, 0 -1- 4 -2- 5(C) -2- 6 -1- 3 below: a ring of 7 cells."""
+    return labelled_graph([(0, 1, 1), (1, 2, 1), (2, 3, 1), (0, 4, 1), (4, 5, 2), (5, 6, 2),
+                           (6, 3, 1)], {1: "A", 3: "B", 5: "C"})
+
+
+def check(graph: nx.Graph, postfix: str, start: int, cells: list[int], cost: float) -> Plan:
+    found = plan(graph, postfix, start)
+    assert (found.cells, found.cost) == (cells, pytest.approx(cost))
+    assert ltl.accepts(ltl.parse_postfix(postfix), trace(graph, found.cells))
+    return found
+
+
+# --------------------------------------------------------------------------- known answers
+
+def test_reach_takes_the_shortest_way(loop):
+    found = check(loop, "at_b F", 0, [0, 1, 2, 3], 3)
+    assert found.landmarks == ["A", "B"] and found.propositions == ["at_a", "at_b"]
+    assert found.formula == ("F", "at_b")
+
+
+def test_avoid_takes_the_long_way_round(loop):
+    check(loop, "at_b F at_a ! G &", 0, [0, 4, 5, 6, 3], 6)
+
+
+def test_ordered_sequences_follow_the_order(loop):
+    check(loop, "at_c at_b F & F", 0, [0, 4, 5, 6, 3], 6)
+    check(loop, "at_b at_c F & F", 0, [0, 1, 2, 3, 6, 5], 6)
+    check(loop, "at_a at_c at_b F & F & F", 0, [0, 1, 0, 4, 5, 6, 3], 8)
+
+
+def test_until_keeps_its_condition_until_the_goal(loop):
+    check(loop, "at_a ! at_b U", 0, [0, 4, 5, 6, 3], 6)  # !A U B: never A before B
+    check(loop, "at_a ! at_b U", 2, [2, 3], 1)
+    check(loop, "at_a at_b F U", 0, [0, 1, 2, 3], 3)  # F(A U F B) variants still plan
+
+
+def test_disjunction_takes_the_cheaper_side(loop):
+    check(loop, "at_b F at_c F | at_a ! G &", 0, [0, 4, 5], 3)
+    check(loop, "at_b F at_c F |", 2, [2, 3], 1)
+
+
+def test_next_constrains_the_second_state(loop):
+    check(loop, "at_a X", 0, [0, 1], 1)
+    check(loop, "at_a ! X at_b F &", 0, [0, 0, 1, 2, 3], 3)  # not A next: hover first, then B
+    check(loop, "at_b X X X", 0, [0, 1, 2, 3], 3)
+
+
+def test_hovering_is_a_repeated_state_only_when_next_needs_it(loop):
+    check(loop, "at_a at_a X &", 1, [1, 1], 0)
+    check(loop, "at_a at_a X X &", 1, [1, 1, 1], 0)
+    assert not has_next(ltl.parse_postfix("at_a F at_b ! G &"))
+    assert plan(loop, "at_a F", 1).cells == [1]  # the start's label is the first state
+
+
+def test_start_already_satisfying_is_a_plan_of_one_cell(loop):
+    found = check(loop, "at_b at_c ! G &", 3, [3], 0)
+    assert found.landmarks == ["B"]
+
+
+def test_landmarks_collapse_consecutive_repeats(loop):
+    assert plan(loop, "at_a at_a X & at_b F &", 1).landmarks == ["A", "B"]
+
+
+def test_ties_break_the_same_way_every_time():
+    square = labelled_graph([(0, 1, 1), (1, 3, 1), (0, 2, 1), (2, 3, 1)], {3: "Goal"})
+    assert {tuple(plan(square, "at_goal F", 0).cells) for _ in range(5)} == {(0, 1, 3)}
+    assert plan(nx.relabel_nodes(square, {1: 2, 2: 1}), "at_goal F", 0).cells == [0, 1, 3]
+
+
+# --------------------------------------------------------------------------- the paper's formulas
+
+@pytest.fixture(scope="module")
+def cambridge():
+    shared_data("rss2020-osm", "cambridge", "landmarks.json")
+    from osm_map_server.environment import load_environment
+    return load_environment("cambridge")
+
+
+def test_paper_example_from_the_design(cambridge):
+    env, graph = cambridge, cambridge.graph
+    start = env.landmark("MIT Museum").cell
+    task = "at_mit_museum at_middlesex_lounge F & at_bytes ! G &"
+    found = plan(graph, task, start)
+    assert found.cells[0] == start and found.landmarks[0] == "MIT Museum"
+    assert found.landmarks[-1] == "Middlesex Lounge" and "Bytes" not in found.landmarks
+    assert ltl.accepts(ltl.parse_postfix(task), trace(graph, found.cells))
+
+
+@pytest.mark.parametrize("goal,avoid", [("Toscanini's", "Central Square"),
+                                        ("Edgerton House", "Clark Building"),
+                                        ("Desi Dhaba", "The Asgard")])
+def test_paper_patterns_match_shortest_paths(cambridge, goal, avoid):
+    """F goal is the shortest path; F goal & G !avoid the shortest path without avoid's cell;
+    !avoid U goal the same; F(avoid & F goal) the shortest tour through both."""
+    graph, home = cambridge.graph, cambridge.home_cell
+    g, a = cambridge.landmark(goal), cambridge.landmark(avoid)
+    shortest = nx.shortest_path_length(graph, home, g.cell, weight="length")
+    assert plan(graph, f"{g.proposition} F", home).cost == pytest.approx(shortest)
+    without = graph.subgraph(set(graph) - {a.cell})
+    detour = nx.shortest_path_length(without, home, g.cell, weight="length")
+    for task in (f"{g.proposition} F {a.proposition} ! G &", f"{a.proposition} ! {g.proposition} U"):
+        found = plan(graph, task, home)
+        assert found.cost == pytest.approx(detour) and a.cell not in found.cells
+    tour = (nx.shortest_path_length(graph, home, a.cell, weight="length")
+            + nx.shortest_path_length(graph, a.cell, g.cell, weight="length"))
+    found = plan(graph, f"{a.proposition} {g.proposition} F & F", home)
+    assert found.cost == pytest.approx(tour)
+    assert found.landmarks.index(avoid) < len(found.landmarks) - 1 and found.landmarks[-1] == goal
+
+
+# --------------------------------------------------------------------------- errors that say why
+
+@pytest.mark.parametrize("task,start,reason", [
+    ("at_a &", 0, "malformed formula: operator & needs two operands"),
+    ("", 0, "malformed formula: empty formula"),
+    ("at_zzz F", 0, "unknown proposition(s) at_zzz: not in the map (the map has at_a, at_b, at_c)"),
+    ("at_a F at_a ! G &", 0, "unsatisfiable: no sequence of this map's cells satisfies it"),
+    ("at_a at_b &", 0, "unsatisfiable"),
+    ("at_b F at_a ! G &", 1, "the start, cell 1 (A), is at_a, which the task avoids"),
+    ("at_a at_b F &", 0, "no trace that starts at cell 0 satisfies at_a & F at_b"),
+    ("at_b F at_a ! G & at_c ! G &", 0,
+     "at_b is never reachable from cell 0 without entering at_a or at_c"),
+    ("at_b X X", 0, "no path in the map from cell 0 satisfies X X at_b"),
+    ("at_b F", 7, "start cell 7 is not a cell of the map graph"),
+])
+def test_no_plan_says_why(loop, task, start, reason):
+    with pytest.raises(PlanningError) as err:
+        plan(loop, task, start)
+    assert reason in str(err.value)
+
+
+def test_the_one_landmark_that_blocks_is_named(loop):
+    loop.remove_edge(1, 2)  # now only A's side is cut: B is reached through C alone
+    with pytest.raises(PlanningError, match="at_b is never reachable from cell 0 without "
+                                            "entering at_c$"):
+        plan(loop.copy(), "at_b F at_c ! G &", 0)
+
+
+def test_disconnected_goal_is_unreachable(loop):
+    loop.add_node(9, props=frozenset({"at_d"}), landmark="D")
+    with pytest.raises(PlanningError, match="at_d is not reachable from cell 0"):
+        plan(loop, "at_d F", 0)
+
+
+def test_bad_edge_length_is_an_error(loop):
+    loop.edges[0, 1]["length"] = -1.0
+    with pytest.raises(PlanningError, match="edge 0-1 has no valid 'length'"):
+        plan(loop, "at_b F", 0)
+
+
+def test_search_is_bounded():
+    grid = nx.grid_2d_graph(30, 30)
+    graph = labelled_graph([(a, b, 1) for a, b in grid.edges], {(29, 29): "Far", (0, 29): "Side"})
+    graph = nx.convert_node_labels_to_integers(graph, ordering="sorted")
+    with pytest.raises(PlanningError, match="no plan found within max_expansions=50"):
+        plan(graph, "at_side at_far F & F", 0, max_expansions=50)
+    assert plan(graph, "at_side at_far F & F", 0).cost == pytest.approx(29 + 29)
+
+
+def test_formulas_whose_progressions_grow_are_refused_quickly(loop):
+    growing = "at_a at_b & F G true G at_a at_c U U at_c at_a & G U U"
+    with pytest.raises(PlanningError, match="its progressions keep growing"):
+        plan(loop, growing, 0)
+    with pytest.raises(PlanningError, match="formula too long: 3001 operators and operands"):
+        plan(loop, "at_a" + " X" * 3000, 0)
+
+
+def test_formula_facts():
+    f = ltl.parse_postfix("at_a at_b F & F at_c ! at_d ! & G & at_e at_f | F &")
+    assert required(f) == {"at_a", "at_b"}
+    assert avoided(f) == {"at_c", "at_d"}
+    assert required(ltl.parse_postfix("at_a ! at_b U")) == {"at_b"}
+
+
+# --------------------------------------------------------------------------- randomised check
+
+PATTERNS = ["{a} F", "{a} {b} F & F", "{a} {b} {c} F & F & F", "{a} F {b} ! G &",
+            "{a} {b} F & F {c} ! G &", "{b} ! {a} U", "{a} F {b} F |", "{a} F {b} F &",
+            "{a} F {b} F | {c} ! G &", "{c} ! {a} U {b} ! G &", "{a} {b} ! U {b} F &",
+            "{a} X", "{a} ! X {b} F &", "{a} X X {b} F |", "{a} {b} X & F"]
+
+
+def random_map(rng: random.Random, n: int) -> nx.Graph:
+    """A connected random graph with random (not necessarily metric) lengths, 4 landmarks."""
+    while True:
+        graph = nx.gnp_random_graph(n, 0.35, seed=rng.randrange(10**9))
+        if nx.is_connected(graph):
+            break
+    edges = [(u, v, rng.choice([1, 2, 3, 5, 8])) for u, v in graph.edges]
+    return labelled_graph(edges, dict(zip(rng.sample(range(n), 4), "ABCD")))
+
+
+def explicit_optimum(graph: nx.Graph, task: ltl.Formula, start: int) -> float:
+    """Cheapest accepting path by Dijkstra on the whole reachable product, built up front."""
+    hover = has_next(task)
+    product = nx.DiGraph()
+    frontier, seen = [(start, task)], {(start, task)}
+    goal = "accept"
+    while frontier:
+        cell, f = frontier.pop()
+        label = graph.nodes[cell]["props"]
+        if ltl.holds_at_end(f, label):
+            product.add_edge((cell, f), goal, length=0.0)
+        rest = ltl.progress(f, label)
+        if rest == ltl.FALSE:
+            continue
+        moves = [(n, graph.edges[cell, n]["length"]) for n in graph[cell]]
+        for nxt, length in moves + ([(cell, 0.0)] if hover else []):
+            product.add_edge((cell, f), (nxt, rest), length=length)
+            if (nxt, rest) not in seen:
+                seen.add((nxt, rest))
+                frontier.append((nxt, rest))
+    if goal not in product:
+        return math.inf
+    try:
+        return nx.shortest_path_length(product, (start, task), goal, weight="length")
+    except nx.NetworkXNoPath:
+        return math.inf
+
+
+def simple_path_optimum(graph: nx.Graph, task: ltl.Formula, start: int) -> float:
+    best = math.inf
+    for target in graph:
+        paths = [[start]] if target == start else nx.all_simple_paths(graph, start, target)
+        for path in paths:
+            if ltl.accepts(task, trace(graph, path)):
+                best = min(best, nx.path_weight(graph, path, "length"))
+    return best
+
+
+def test_random_tasks_against_brute_force():
+    rng = random.Random(20260101)
+    planned = failed = 0
+    for _ in range(120):
+        graph = random_map(rng, rng.randint(5, 8))
+        names = ["at_a", "at_b", "at_c", "at_d"]
+        rng.shuffle(names)
+        task = ltl.parse_postfix(rng.choice(PATTERNS).format(a=names[0], b=names[1],
+                                                              c=names[2]))
+        start = rng.randrange(len(graph))
+        exact = explicit_optimum(graph, task, start)
+        try:
+            found = plan(graph, task, start)
+        except PlanningError as err:
+            assert exact == math.inf, f"{ltl.to_infix(task)} from {start}: {err}"
+            failed += 1
+            continue
+        planned += 1
+        assert found.cells[0] == start
+        assert all(graph.has_edge(a, b) or a == b for a, b in itertools.pairwise(found.cells))
+        assert ltl.accepts(task, trace(graph, found.cells)), ltl.to_infix(task)
+        flown = sum(graph.edges[a, b]["length"] for a, b in itertools.pairwise(found.cells)
+                    if a != b)
+        assert found.cost == pytest.approx(flown)
+        assert found.cost == pytest.approx(exact)
+        if not has_next(task):  # with X the optimum may hover or revisit; simple paths suffice
+            assert found.cost <= simple_path_optimum(graph, task, start) + 1e-9
+    assert planned > 60 and failed > 5  # both outcomes are exercised
