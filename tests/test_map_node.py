@@ -61,11 +61,13 @@ def test_bad_input_exits_with_one_clear_error(spawn, tmp_path) -> None:
         (["environment:=helsinki", "center:=north"], "center must be 'LAT,LON'"),
         (["environment:=helsinki", "radius:=90000.0"], "radius"),
     ]
-    for params, message in cases:
+    servers = []
+    for params, message in cases:  # all at once: each exits by itself
         argv = [*MAP_SERVER]
         for p in params:
             argv += ["-p", p]
-        server = spawn(*argv, name="bad_map_server")
+        servers.append((spawn(*argv, name="bad_map_server"), message))
+    for server, message in servers:
         assert _wait_exit(server) == 1
         output = server.output()
         assert message in output, output

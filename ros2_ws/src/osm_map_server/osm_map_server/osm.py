@@ -21,7 +21,7 @@ from osm_map_server.geodesy import LocalFrame
 
 # Tags kept on a feature: what salience scoring and naming need, nothing else.
 _KEPT_TAGS = ("name", "name:en", "int_name", "tourism", "historic", "amenity", "railway",
-              "station", "building", "wikidata", "wikipedia", "leisure")
+              "station", "building", "wikidata", "wikipedia")
 # Amenities a visitor would name as a place to fly to (not shops, cafés, cash machines).
 NOTABLE_AMENITIES = frozenset({
     "theatre", "library", "arts_centre", "place_of_worship", "university", "college",
