@@ -1,0 +1,393 @@
+"""The semantic parser: English instruction -> postfix LTL (Patel, Pavlick, Tellex, RSS 2020, §IV).
+
+Encoder: word embeddings and a bidirectional LSTM (state 30 per direction) over the normalised
+instruction, in which every landmark mention found by `text.LandmarkMatcher` is one placeholder
+word carrying two flags (a mention; an inexact one).
+
+Decoder: feed-forward, not recurrent. At each step it embeds the last K=4 output tokens (size 12),
+the current stack depth of the postfix prefix and the encoder state of the mention it copied last,
+attends over the encoder states, and scores every output token through a hidden layer (50).
+Propositions get a pointer term besides: the attention score of the mentions of that landmark
+(log-sum-exp over its mentions, plus a learned bonus for mentions already emitted), so a name
+learnt in one instruction is read in any other; a landmark never mentioned gets one learned score.
+Because the decoder sees only a window, all steps of a known sequence are scored in parallel.
+
+Decoding is type-constrained with `ltl.allowed_kinds` / `ltl.push`: a token is allowed only when
+the prefix can still be completed into one formula within the budget, and <eos> only when the
+prefix is one formula. Every output is therefore well formed. Beam search keeps the 20 best.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from functools import lru_cache
+from pathlib import Path
+from typing import Iterable, Mapping, Sequence
+
+import numpy as np
+import torch
+from safetensors.torch import load_file, save_file
+from torch import nn
+
+from ltl_planner_node import ltl
+from ltl_parser_node.text import LANDMARK_TOKEN, EncodedText, LandmarkMatcher, encode_text
+
+PAD, UNK = "<pad>", "<unk>"
+EOS, BOS = "<eos>", "<s>"
+OPERATOR_TOKENS = ("!", "F", "G", "&", "|", "U")
+"""Default output operators: all of ltl.OPERATORS but X. The reward trace has one state per
+landmark while a flown path has one per cell, so "next" means different things in training and
+in flight; X only lets the parser fit trajectories spuriously ("at_goal X X X F")."""
+MODEL_FILE, CONFIG_FILE, VOCAB_FILE = "model.safetensors", "config.json", "vocab.json"
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One parse: a postfix formula and its log-probability under the model."""
+
+    postfix: str
+    score: float
+
+
+@dataclass
+class ModelConfig:
+    """Sizes; the defaults are the paper's (encoder state 30, decoder hidden 50, K=4, size 12)."""
+
+    word_dim: int = 50
+    encoder_state: int = 30
+    decoder_hidden: int = 50
+    token_dim: int = 12
+    history: int = 4
+    depth_dim: int = 8
+    max_depth: int = 12
+    max_tokens: int = 24
+    dropout: float = 0.1
+
+
+@dataclass
+class Vocabulary:
+    """Input words, output tokens (<eos>, operators, the environment's propositions), and the
+    landmark names the matcher reads ({proposition: [name, alias, ...]})."""
+
+    words: list[str]
+    landmarks: dict[str, list[str]]
+    operators: tuple[str, ...] = OPERATOR_TOKENS
+    outputs: list[str] = field(init=False)
+
+    def __post_init__(self) -> None:
+        unknown = set(self.operators) - set(ltl.OPERATORS)
+        if unknown:
+            raise ValueError(f"unknown operator(s) {sorted(unknown)}")
+        self.outputs = [EOS, *self.operators, *self.landmarks]
+        self.word_index = {w: i for i, w in enumerate(self.words)}
+        self.output_index = {t: i for i, t in enumerate(self.outputs)}
+        self.first_proposition = 1 + len(self.operators)
+        self.matcher = LandmarkMatcher(self.landmarks)
+
+    @classmethod
+    def build(cls, utterances: Iterable[str], landmarks: Mapping[str, Sequence[str]],
+              min_count: int = 1) -> "Vocabulary":
+        """Words seen at least min_count times (after mentions became placeholders)."""
+        matcher = LandmarkMatcher(landmarks)
+        counts: dict[str, int] = {}
+        for text in utterances:
+            for w in encode_text(text, matcher).tokens:
+                counts[w] = counts.get(w, 0) + 1
+        kept = sorted(w for w, c in counts.items() if c >= min_count and w != LANDMARK_TOKEN)
+        return cls([PAD, UNK, LANDMARK_TOKEN, *kept], {p: list(v) for p, v in landmarks.items()})
+
+    @property
+    def propositions(self) -> list[str]:
+        return self.outputs[self.first_proposition:]
+
+    def to_json(self) -> dict:
+        return {"words": self.words, "landmarks": self.landmarks,
+                "operators": list(self.operators), "outputs": self.outputs}
+
+    @classmethod
+    def from_json(cls, payload: dict) -> "Vocabulary":
+        vocab = cls(list(payload["words"]), {p: list(v) for p, v in payload["landmarks"].items()},
+                    tuple(payload.get("operators", OPERATOR_TOKENS)))
+        if payload.get("outputs", vocab.outputs) != vocab.outputs:
+            raise ValueError("vocab.json: output tokens do not match its landmarks")
+        return vocab
+
+
+@dataclass
+class EncodedInput:
+    """An instruction ready for the network: word ids, mention flags, and which landmark each
+    position mentions (a proposition x position 0/1 matrix)."""
+
+    text: EncodedText
+    word_ids: torch.Tensor  # (T,)
+    flags: torch.Tensor  # (T, 2)
+    mentions: torch.Tensor  # (P, T) float
+    positions: dict[int, list[int]]  # output id of a proposition -> its mention positions
+
+
+@dataclass
+class DecoderState:
+    """What the decoder knows about a prefix: its tokens, stack depth, the position of the
+    mention copied last (T for none) and the propositions emitted so far."""
+
+    tokens: tuple[int, ...] = ()
+    depth: int = 0
+    copy_position: int = -1
+    emitted: frozenset[int] = frozenset()
+
+
+class Seq2Seq(nn.Module):
+    """BiLSTM encoder + windowed feed-forward decoder with attention and a landmark pointer."""
+
+    def __init__(self, config: ModelConfig, n_words: int, n_outputs: int, n_propositions: int):
+        super().__init__()
+        c = config
+        self.config = c
+        self.n_outputs = n_outputs
+        self.n_propositions = n_propositions
+        state = 2 * c.encoder_state
+        self.word_embedding = nn.Embedding(n_words, c.word_dim, padding_idx=0)
+        self.encoder = nn.LSTM(c.word_dim + 2, c.encoder_state, batch_first=True,
+                               bidirectional=True)
+        self.token_embedding = nn.Embedding(n_outputs + 1, c.token_dim)  # last row: BOS
+        self.depth_embedding = nn.Embedding(c.max_depth + 1, c.depth_dim)
+        control = c.history * c.token_dim + c.depth_dim + state
+        self.attention_query = nn.Linear(control, state)
+        self.hidden = nn.Linear(control + state, c.decoder_hidden)
+        self.output = nn.Linear(c.decoder_hidden, n_outputs)
+        self.pointer_query = nn.Linear(c.decoder_hidden, state)
+        self.emitted_bonus = nn.Parameter(torch.zeros(()))
+        self.unmentioned_score = nn.Parameter(torch.full((), -3.0))
+        self.dropout = nn.Dropout(c.dropout)
+
+    def encode(self, word_ids: torch.Tensor, flags: torch.Tensor) -> torch.Tensor:
+        """(T,) word ids and (T, 2) flags -> (T+1, 2*state) encoder states, plus a zero row
+        that stands for 'no mention copied yet'."""
+        x = torch.cat([self.dropout(self.word_embedding(word_ids)), flags], dim=-1)
+        states, _ = self.encoder(x.unsqueeze(0))
+        states = self.dropout(states[0])
+        return torch.cat([states, states.new_zeros(1, states.shape[1])], dim=0)
+
+    def log_probs(self, states: torch.Tensor, mentions: torch.Tensor, history: torch.Tensor,
+                  depth: torch.Tensor, copy_position: torch.Tensor, emitted: torch.Tensor,
+                  allowed: torch.Tensor) -> torch.Tensor:
+        """Next-token log-probabilities for any batch shape S of decoder steps.
+
+        states (T+1, D) from `encode`; mentions (P, T); history S+(K,) token ids; depth S;
+        copy_position S (T = none); emitted S+(P,) 0/1 of propositions already output;
+        allowed S+(V,) bool. Returns S+(V,) with -inf on disallowed tokens.
+        """
+        encoder_states = states[:-1]
+        control = torch.cat([self.token_embedding(history).flatten(-2),
+                             self.depth_embedding(depth.clamp(max=self.config.max_depth)),
+                             states[copy_position]], dim=-1)
+        attention = torch.softmax(self.attention_query(control) @ encoder_states.T, dim=-1)
+        context = attention @ encoder_states
+        hidden = self.dropout(torch.tanh(self.hidden(torch.cat([control, context], dim=-1))))
+        logits = self.output(hidden)
+        emitted_positions = (emitted @ mentions).clamp(max=1.0)  # S+(T,)
+        pointer = self.pointer_query(hidden) @ encoder_states.T + self.emitted_bonus * emitted_positions
+        masked = pointer.unsqueeze(-2) + (mentions - 1.0) * 1e4  # S+(P, T); only real mentions
+        copy = torch.logsumexp(masked, dim=-1)
+        copy = torch.where(mentions.sum(-1) > 0, copy, self.unmentioned_score.expand_as(copy))
+        first = self.n_outputs - self.n_propositions
+        logits = torch.cat([logits[..., :first], logits[..., first:] + copy], dim=-1)
+        logits = logits.masked_fill(~allowed, float("-inf"))
+        return torch.log_softmax(logits, dim=-1)
+
+
+class SemanticParser:
+    """English -> postfix LTL for one environment: vocabulary, network and decoding."""
+
+    def __init__(self, vocab: Vocabulary, config: ModelConfig | None = None,
+                 network: Seq2Seq | None = None, info: dict | None = None):
+        self.vocab = vocab
+        self.config = config or ModelConfig()
+        self.network = network or Seq2Seq(self.config, len(vocab.words), len(vocab.outputs),
+                                          len(vocab.propositions))
+        self.info = dict(info or {})
+        self._bos = len(vocab.outputs)
+        self._eos = vocab.output_index[EOS]
+        kinds = [ltl.token_kind(t) if t != EOS else None for t in vocab.outputs]
+        self._kinds = kinds
+        self._change = [0 if k is None else {ltl.OPERAND: 1, ltl.UNARY_OP: 0, ltl.BINARY_OP: -1}[k]
+                        for k in kinds]
+        self._allowed = lru_cache(maxsize=None)(self._allowed_uncached)
+
+    # ------------------------------------------------------------------ input and grammar
+
+    def encode_input(self, text: str) -> EncodedInput:
+        """Normalise the text, find landmark mentions, and build the network's input tensors."""
+        enc = encode_text(text, self.vocab.matcher)
+        tokens = enc.tokens or (PAD,)
+        ids = torch.tensor([self.vocab.word_index.get(w, 1) for w in tokens], dtype=torch.long)
+        flags = torch.tensor([[float(p is not None), float(x)]
+                              for p, x in zip(enc.landmarks, enc.inexact)] or [[0.0, 0.0]])
+        first = self.vocab.first_proposition
+        mentions = torch.zeros(len(self.vocab.propositions), len(tokens))
+        positions: dict[int, list[int]] = {}
+        for i, prop in enumerate(enc.landmarks):
+            if prop is not None and prop in self.vocab.output_index:
+                out = self.vocab.output_index[prop]
+                mentions[out - first, i] = 1.0
+                positions.setdefault(out, []).append(i)
+        return EncodedInput(enc, ids, flags, mentions, positions)
+
+    def _allowed_uncached(self, depth: int, length: int) -> torch.Tensor:
+        kinds = ltl.allowed_kinds(depth, self.config.max_tokens - length)
+        mask = torch.tensor([k in kinds if k is not None else depth == 1 for k in self._kinds])
+        return mask
+
+    def advance(self, state: DecoderState, token: int, inp: EncodedInput) -> DecoderState:
+        """The decoder state after one more output token."""
+        copy, emitted = state.copy_position, state.emitted
+        if token >= self.vocab.first_proposition:
+            emitted = emitted | {token}
+            places = inp.positions.get(token)
+            if places:
+                later = [p for p in places if p > state.copy_position]
+                copy = later[0] if later else places[0]
+        return DecoderState(state.tokens + (token,), state.depth + self._change[token], copy,
+                            emitted)
+
+    def _step_inputs(self, states: Sequence[DecoderState], inp: EncodedInput):
+        """Batch tensors for decoder steps after each given prefix."""
+        k, t = self.config.history, inp.word_ids.shape[0]
+        history = [([self._bos] * k + list(s.tokens))[-k:] for s in states]
+        emitted = torch.zeros(len(states), len(self.vocab.propositions))
+        first = self.vocab.first_proposition
+        for row, s in enumerate(states):
+            for tok in s.emitted:
+                emitted[row, tok - first] = 1.0
+        return (torch.tensor(history, dtype=torch.long),
+                torch.tensor([s.depth for s in states], dtype=torch.long),
+                torch.tensor([s.copy_position if s.copy_position >= 0 else t for s in states],
+                             dtype=torch.long),
+                emitted,
+                torch.stack([self._allowed(s.depth, len(s.tokens)) for s in states]))
+
+    def token_ids(self, postfix: str) -> list[int]:
+        return [self.vocab.output_index[t] for t in postfix.split()]
+
+    # ------------------------------------------------------------------ scoring and search
+
+    def sequence_log_probs(self, inp: EncodedInput, sequences: Sequence[Sequence[int]],
+                           states: torch.Tensor | None = None) -> torch.Tensor:
+        """Log-probabilities of whole output sequences (each followed by <eos>), all steps in
+        parallel; differentiable (for training)."""
+        if states is None:
+            states = self.network.encode(inp.word_ids, inp.flags)
+        steps: list[DecoderState] = []
+        targets: list[int] = []
+        owner: list[int] = []
+        for n, seq in enumerate(sequences):
+            state = DecoderState()
+            for tok in [*seq, self._eos]:
+                steps.append(state)
+                targets.append(tok)
+                owner.append(n)
+                if tok != self._eos:
+                    state = self.advance(state, tok, inp)
+        lp = self.network.log_probs(states, inp.mentions, *self._step_inputs(steps, inp))
+        picked = lp.gather(1, torch.tensor(targets).unsqueeze(1)).squeeze(1)
+        return torch.zeros(len(sequences)).index_add(0, torch.tensor(owner), picked)
+
+    def beam_search(self, inp: EncodedInput, beam: int = 20, epsilon: float = 0.0,
+                    rng: np.random.Generator | None = None) -> list[Candidate]:
+        """Best complete formulas by log-probability. With epsilon > 0 (training), each beam
+        slot is, with that probability, filled by a random allowed expansion instead of the next
+        best one (Guu et al.'s randomised beam search)."""
+        states = self.network.encode(inp.word_ids, inp.flags)
+        alive: list[tuple[float, DecoderState]] = [(0.0, DecoderState())]
+        finished: list[tuple[float, tuple[int, ...]]] = []
+        for _ in range(self.config.max_tokens + 1):
+            prefixes = [s for _, s in alive]
+            lp = self.network.log_probs(states, inp.mentions, *self._step_inputs(prefixes, inp))
+            total = (torch.tensor([score for score, _ in alive]).unsqueeze(1) + lp).numpy()
+            picks = _select(total.ravel(), beam, epsilon, rng)
+            width = total.shape[1]
+            next_alive = []
+            for flat in picks:
+                row, tok = divmod(int(flat), width)
+                score = float(total[row, tok])
+                if tok == self._eos:
+                    finished.append((score, prefixes[row].tokens))
+                else:
+                    next_alive.append((score, self.advance(prefixes[row], tok, inp)))
+            alive = next_alive
+            finished.sort(key=lambda f: -f[0])
+            if not alive or (len(finished) >= beam and epsilon == 0.0
+                             and finished[beam - 1][0] >= max(s for s, _ in alive)):
+                break
+        return [Candidate(" ".join(self.vocab.outputs[t] for t in toks), score)
+                for score, toks in finished[:beam]]
+
+    def parse(self, text: str, beam: int = 20) -> list[Candidate]:
+        """The n-best postfix formulas for an instruction, best first (all well formed)."""
+        self.network.eval()
+        with torch.inference_mode():
+            return self.beam_search(self.encode_input(text), beam)
+
+    def mentions(self, text: str) -> list[str]:
+        """Propositions of the landmarks the instruction names, in order of first mention."""
+        return encode_text(text, self.vocab.matcher).mentioned
+
+    # ------------------------------------------------------------------ files
+
+    def save(self, directory: Path) -> None:
+        """Write model.safetensors, config.json ({"kind": "seq2seq", ...}) and vocab.json."""
+        directory = Path(directory)
+        directory.mkdir(parents=True, exist_ok=True)
+        tensors = {k: v.detach().contiguous() for k, v in self.network.state_dict().items()}
+        save_file(tensors, str(directory / MODEL_FILE))
+        config = {"kind": "seq2seq", "model": asdict(self.config), **self.info}
+        (directory / CONFIG_FILE).write_text(json.dumps(config, indent=1) + "\n")
+        (directory / VOCAB_FILE).write_text(json.dumps(self.vocab.to_json(), indent=1) + "\n")
+
+    @classmethod
+    def load(cls, directory: Path) -> "SemanticParser":
+        """Load a saved parser (no code is executed: JSON and safetensors only)."""
+        directory = Path(directory)
+        try:
+            config = json.loads((directory / CONFIG_FILE).read_text())
+            vocab = Vocabulary.from_json(json.loads((directory / VOCAB_FILE).read_text()))
+            weights = load_file(str(directory / MODEL_FILE))
+        except (OSError, ValueError, KeyError) as exc:
+            raise ValueError(f"cannot load a seq2seq parser from {directory}: {exc}") from exc
+        if config.get("kind") != "seq2seq":
+            raise ValueError(f"{directory}/{CONFIG_FILE}: kind is {config.get('kind')!r}, "
+                             f"not 'seq2seq'")
+        model_config = ModelConfig(**config.get("model", {}))
+        info = {k: v for k, v in config.items() if k not in ("kind", "model")}
+        parser = cls(vocab, model_config, info=info)
+        parser.network.load_state_dict(weights)
+        parser.network.eval()
+        return parser
+
+
+def _select(scores: np.ndarray, k: int, epsilon: float,
+            rng: np.random.Generator | None) -> list[int]:
+    """Indices of the k best finite scores; with probability epsilon per slot, a random one."""
+    valid = np.flatnonzero(np.isfinite(scores))
+    if len(valid) <= k:
+        return list(valid[np.argsort(-scores[valid], kind="stable")])
+    order = valid[np.argsort(-scores[valid], kind="stable")]
+    if epsilon <= 0.0 or rng is None:
+        return list(order[:k])
+    chosen: list[int] = []
+    taken: set[int] = set()
+    best = iter(order)
+    for _ in range(k):
+        if rng.random() < epsilon:
+            pool = [i for i in valid if i not in taken]
+            pick = int(pool[rng.integers(len(pool))])
+        else:
+            pick = next(i for i in best if i not in taken)
+        chosen.append(pick)
+        taken.add(pick)
+    return chosen
+
+
+def count_parameters(module: nn.Module) -> int:
+    return sum(p.numel() for p in module.parameters())
+

@@ -1,0 +1,371 @@
+"""Weakly supervised training from (instruction, trajectory) pairs: no LTL label is ever seen.
+
+Following Guu et al. 2017 (the paper's reference [20]): for each instruction, randomised
+(epsilon-greedy) beam search proposes formulas; a formula earns reward when the trajectory
+satisfies it; the update raises the probability of the rewarded candidates with the
+beta-meritocratic objective (beta = 1 is maximum marginal likelihood, beta = 0 spreads the
+gradient evenly over the rewarded candidates). Rewards are cached per (example, postfix), and
+every rewarded formula found is remembered for its example, so a good parse once found keeps
+receiving credit (a memory buffer, as in MAPO).
+
+Weak signals (each can be switched off, see `SIGNALS`), none of which uses an LTL label:
+- trace:   the trajectory's landmark trace [{at_a}, {at_b}, ...] satisfies the formula (the paper);
+- alt:     the alternative path annotators were told to exclude does not satisfy it;
+- prefix:  no proper prefix of the trace satisfies it (the task ends where the trajectory does);
+- planner: the planner's path for the formula from the trajectory's start ends at its goal
+           (reward 1 / (1 + edit distance) between the planned and true landmark sequences);
+- mention: each proposition the instruction does not mention halves the reward;
+- proposals: besides the beam, candidates are proposed from the mentioned landmarks: "visit them
+  in this order" formulas for their orderings (a search aid: they still have to earn reward).
+
+Model selection uses dev goal accuracy computed by planning, never an LTL label.
+"""
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import math
+import random
+import sys
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from ltl_planner_node import ltl
+from ltl_planner_node.planner import PlanningError, plan
+from ltl_parser_node.data import DEV_FRACTION, DEV_SEED, CityData, Example, load_city, \
+    split_by_trajectory
+from ltl_parser_node.metrics import edit_distance, score_row, summarize
+from ltl_parser_node.model import EncodedInput, ModelConfig, SemanticParser, Vocabulary
+from osm_map_server.environment import Environment, load_environment
+
+SIGNALS = ("trace", "alt", "prefix", "planner", "mention", "proposals")
+MAX_PERMUTED = 4
+CHECKPOINT_FILE, METRICS_FILE = "checkpoint.pt", "metrics.json"
+PLAN_EXPANSIONS = 20_000
+
+
+@dataclass
+class TrainConfig:
+    """Training settings; the optimiser ones are the paper's (Adam, lr 0.001, mini-batch 8)."""
+
+    epochs: int = 10
+    batch_size: int = 8
+    lr: float = 1e-3
+    beam: int = 20
+    epsilon: float = 0.1
+    beta: float = 1.0
+    memory: bool = True
+    signals: tuple[str, ...] = SIGNALS
+    seed: int = 0
+    max_minutes: float = 9.0
+    dev_beam: int = 20
+
+
+@dataclass
+class CityTask:
+    """A city's examples with its environment, and the cached facts training needs per example."""
+
+    data: CityData
+    env: Environment
+    propositions: dict[int, str] = field(init=False)  # landmark id -> proposition
+
+    def __post_init__(self) -> None:
+        self.propositions = {int(lm["id"]): self.env.landmark(int(lm["id"])).proposition
+                             for lm in self.data.landmarks}
+
+    def landmark_names(self) -> dict[str, list[str]]:
+        """{proposition: [name, aliases...]} for the parser's vocabulary."""
+        return {lm.proposition: [lm.name, *lm.aliases] for lm in self.env.landmarks}
+
+    def trace(self, ids: Sequence[int]) -> list[set[str]]:
+        return [{self.propositions[i]} for i in ids]
+
+    def start_cell(self, example: Example) -> int:
+        return self.env.landmark(example.trajectory[0]).cell
+
+
+class Rewarder:
+    """Reward of a formula for an example under the chosen weak signals, cached."""
+
+    def __init__(self, task: CityTask, signals: Sequence[str]):
+        unknown = set(signals) - set(SIGNALS)
+        if unknown:
+            raise ValueError(f"unknown signal(s) {sorted(unknown)}; known: {', '.join(SIGNALS)}")
+        self.task = task
+        self.signals = frozenset(signals)
+        self._cache: dict[tuple[int, str], float] = {}
+        self._plans: dict[tuple[int, str], list[str] | None] = {}
+
+    def __call__(self, index: int, example: Example, postfix: str, mentioned: set[str]) -> float:
+        key = (index, postfix)
+        if key not in self._cache:
+            self._cache[key] = self._reward(example, postfix, mentioned)
+        return self._cache[key]
+
+    def planned_landmarks(self, start: int, postfix: str) -> list[str] | None:
+        """Landmark names along the planner's path for the formula (None: no plan), cached."""
+        key = (start, postfix)
+        if key not in self._plans:
+            try:
+                self._plans[key] = plan(self.task.env.graph, postfix, start,
+                                        max_expansions=PLAN_EXPANSIONS).landmarks
+            except (PlanningError, RecursionError):  # progression of a wild formula can explode
+                self._plans[key] = None
+        return self._plans[key]
+
+    def _reward(self, example: Example, postfix: str, mentioned: set[str]) -> float:
+        formula = ltl.parse_postfix(postfix)
+        trace = self.task.trace(example.trajectory)
+        s = self.signals
+        if "trace" in s and not ltl.accepts(formula, trace):
+            return 0.0
+        if "alt" in s and example.alt_trajectory and \
+                ltl.accepts(formula, self.task.trace(example.alt_trajectory)):
+            return 0.0
+        if "prefix" in s and any(ltl.accepts(formula, trace[:n]) for n in range(1, len(trace))):
+            return 0.0
+        reward = 1.0
+        if "planner" in s:
+            truth = self.task.data.landmark_names(example.trajectory)
+            planned = self.planned_landmarks(self.task.start_cell(example), postfix)
+            if not planned or planned[-1] != truth[-1]:
+                return 0.0
+            reward /= 1.0 + edit_distance(planned, truth)
+        if "mention" in s:
+            reward *= 0.5 ** len(ltl.propositions(formula) - mentioned)
+        return reward
+
+
+def sequence_formula(props: Sequence[str], anchored: bool) -> str:
+    """Postfix of "visit props in this order": p1 & F (p2 & F (...)), or F (...) unanchored."""
+    f: ltl.Formula = props[-1]
+    for p in reversed(props[:-1]):
+        f = ("&", p, ("F", f))
+    return ltl.to_postfix(f if anchored else ("F", f))
+
+
+def proposals(mentioned: Sequence[str], max_tokens: int) -> list[str]:
+    """Ordered-visit formulas over the mentioned landmarks: every ordering of them (up to
+    MAX_PERMUTED landmarks; else the mention order and its reverse) and the mention order with
+    one landmark left out; anchored at the start or not. Only those within max_tokens."""
+    orders: set[tuple[str, ...]] = set()
+    if not mentioned:
+        return []
+    if len(mentioned) <= MAX_PERMUTED:
+        orders.update(itertools.permutations(mentioned))
+    else:
+        orders.update({tuple(mentioned), tuple(reversed(mentioned))})
+    if len(mentioned) > 1:
+        orders.update(tuple(mentioned[:i]) + tuple(mentioned[i + 1:])
+                      for i in range(len(mentioned)))
+    out = [sequence_formula(o, anchored) for o in sorted(orders) for anchored in (True, False)]
+    return [p for p in out if len(p.split()) <= max_tokens]
+
+
+def dev_metrics(parser: SemanticParser, task: CityTask, examples: Sequence[Example],
+                rewarder: Rewarder, beam: int) -> dict:
+    """Goal accuracy, edit distance etc. of the best parse's plan from each trajectory start."""
+    rows = []
+    for ex in examples:
+        candidates = parser.parse(ex.utterance, beam=beam)
+        planned = (rewarder.planned_landmarks(task.start_cell(ex), candidates[0].postfix)
+                   if candidates else None)
+        rows.append(score_row(planned, task.data.landmark_names(ex.trajectory)))
+    return summarize(rows)
+
+
+def seed_everything(seed: int) -> None:
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+
+
+class Trainer:
+    """The training loop for one city; state is checkpointed after every epoch."""
+
+    def __init__(self, task: CityTask, train: list[Example], dev: list[Example],
+                 config: TrainConfig, model_config: ModelConfig | None = None):
+        self.task, self.train, self.dev, self.config = task, train, dev, config
+        seed_everything(config.seed)
+        vocab = Vocabulary.build([ex.utterance for ex in train], task.landmark_names())
+        self.parser = SemanticParser(vocab, model_config or ModelConfig(),
+                                     info={"environment": task.data.city,
+                                           "landmarks": str(task.data.landmarks_path)})
+        self.optimizer = torch.optim.Adam(self.parser.network.parameters(), lr=config.lr)
+        self.rewarder = Rewarder(task, config.signals)
+        self.rng = np.random.default_rng(config.seed)
+        self.inputs: list[EncodedInput] = [self.parser.encode_input(ex.utterance) for ex in train]
+        self.mentioned = [set(inp.text.mentioned) for inp in self.inputs]
+        self.proposed = [proposals(inp.text.mentioned, self.parser.config.max_tokens)
+                         for inp in self.inputs]
+        self.memory: dict[int, dict[str, float]] = {}
+        self.epoch = 0
+        self.history: list[dict] = []
+        self.best: dict | None = None
+        self.best_state: dict | None = None
+
+    # ------------------------------------------------------------------ one update
+
+    def example_loss(self, index: int) -> tuple[torch.Tensor | None, bool, bool]:
+        """Loss for one example, whether its best beam candidate is rewarded, and whether any
+        candidate is."""
+        inp, example, net = self.inputs[index], self.train[index], self.parser.network
+        net.eval()
+        with torch.no_grad():
+            beam = self.parser.beam_search(inp, self.config.beam, self.config.epsilon, self.rng)
+        postfixes = [c.postfix for c in beam]
+        if "proposals" in self.config.signals:
+            postfixes += self.proposed[index]
+        rewards = {p: self.rewarder(index, example, p, self.mentioned[index]) for p in postfixes}
+        best_rewarded = bool(beam) and rewards[beam[0].postfix] > 0
+        found = {p: r for p, r in rewards.items() if r > 0}
+        if self.config.memory:
+            self.memory.setdefault(index, {}).update(found)
+            found = dict(self.memory[index])
+        if not found:
+            return None, best_rewarded, False
+        net.train()
+        postfixes = sorted(found)
+        log_p = self.parser.sequence_log_probs(inp, [self.parser.token_ids(p) for p in postfixes])
+        log_r = torch.tensor([math.log(found[p]) for p in postfixes])
+        weights = torch.softmax(self.config.beta * log_p.detach() + log_r, dim=0)
+        return -(weights * log_p).sum(), best_rewarded, True
+
+    def run_epoch(self, deadline: float) -> dict:
+        order = self.rng.permutation(len(self.train))
+        total_loss, rewarded_top, rewarded_any, n = 0.0, 0, 0, 0
+        bar = tqdm(range(0, len(order), self.config.batch_size), desc=f"epoch {self.epoch + 1}",
+                   file=sys.stderr, leave=False, mininterval=2.0)
+        for start in bar:
+            losses = []
+            for index in order[start:start + self.config.batch_size]:
+                loss, top, any_ = self.example_loss(int(index))
+                rewarded_top += top
+                rewarded_any += any_
+                n += 1
+                if loss is not None:
+                    losses.append(loss)
+            if losses:
+                self.optimizer.zero_grad()
+                batch_loss = torch.stack(losses).sum() / self.config.batch_size
+                batch_loss.backward()
+                self.optimizer.step()
+                total_loss += float(batch_loss.detach())
+            bar.set_postfix(loss=f"{total_loss / max(1, start // self.config.batch_size + 1):.3f}",
+                            reward=f"{rewarded_top / n:.2f}",
+                            dev=f"{self.best['goal_accuracy']:.3f}" if self.best else "-")
+            if time.monotonic() > deadline:
+                break
+        return {"loss": total_loss / max(1, math.ceil(n / self.config.batch_size)),
+                "reward_rate": rewarded_top / max(1, n), "found_rate": rewarded_any / max(1, n),
+                "examples": n}
+
+    # ------------------------------------------------------------------ loop, files
+
+    def fit(self, out: Path, started: float) -> dict:
+        deadline = started + 60.0 * self.config.max_minutes
+        while self.epoch < self.config.epochs and time.monotonic() < deadline:
+            stats = self.run_epoch(deadline)
+            self.epoch += 1
+            dev = dev_metrics(self.parser, self.task, self.dev, self.rewarder, self.config.dev_beam)
+            stats.update(epoch=self.epoch, dev_goal_accuracy=dev["goal_accuracy"],
+                         dev_edit_distance=dev["edit_distance"],
+                         minutes=(time.monotonic() - started) / 60.0)
+            self.history.append(stats)
+            if self.best is None or dev["goal_accuracy"] > self.best["goal_accuracy"]:
+                self.best = {**dev, "epoch": self.epoch}
+                self.best_state = {k: v.clone() for k, v in self.parser.network.state_dict().items()}
+            tqdm.write(f"epoch {self.epoch}: loss {stats['loss']:.3f} reward rate "
+                       f"{stats['reward_rate']:.3f} found {stats['found_rate']:.3f} dev goal "
+                       f"{dev['goal_accuracy']:.3f} edit {dev['edit_distance']:.2f} "
+                       f"({stats['minutes']:.1f} min)", file=sys.stderr)
+            self.save_checkpoint(out)
+        return self.best or {}
+
+    def save_checkpoint(self, out: Path) -> None:
+        state = {"network": self.parser.network.state_dict(),
+                 "optimizer": self.optimizer.state_dict(), "epoch": self.epoch,
+                 "rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
+                 "memory": {str(k): v for k, v in self.memory.items()},
+                 "history": self.history, "best": self.best, "best_state": self.best_state}
+        out.mkdir(parents=True, exist_ok=True)
+        torch.save(state, out / CHECKPOINT_FILE)
+
+    def load_checkpoint(self, out: Path) -> None:
+        state = torch.load(out / CHECKPOINT_FILE, weights_only=True)
+        self.parser.network.load_state_dict(state["network"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.epoch = int(state["epoch"])
+        self.rng.bit_generator.state = state["rng"]
+        torch.set_rng_state(state["torch_rng"])
+        self.memory = {int(k): dict(v) for k, v in state["memory"].items()}
+        self.history = list(state["history"])
+        self.best, self.best_state = state["best"], state["best_state"]
+
+    def save_model(self, out: Path, seconds: float) -> None:
+        if self.best_state is not None:
+            self.parser.network.load_state_dict(self.best_state)
+        self.parser.save(out)
+        metrics = {"city": self.task.data.city, "split": "dev",
+                   "dev_fraction": DEV_FRACTION, "dev_seed": DEV_SEED,
+                   "train_examples": len(self.train), "dev_examples": len(self.dev),
+                   "dev": self.best, "train_seconds": round(seconds, 1),
+                   "train_config": asdict(self.config), "history": self.history}
+        (out / METRICS_FILE).write_text(json.dumps(metrics, indent=1) + "\n")
+
+
+def train_city(landmarks: Path, tsv: Path, out: Path, config: TrainConfig,
+               resume: bool = False, model_config: ModelConfig | None = None) -> dict:
+    """Train a parser for one city on the train split, select on dev, write it to `out`."""
+    torch.set_num_threads(1)
+    started = time.monotonic()
+    data = load_city(landmarks, tsv)
+    task = CityTask(data, load_environment(str(landmarks)))
+    train, dev = split_by_trajectory(data.examples, DEV_FRACTION, DEV_SEED)
+    trainer = Trainer(task, train, dev, config, model_config)
+    if resume and (out / CHECKPOINT_FILE).is_file():
+        trainer.load_checkpoint(out)
+        started -= 60.0 * trainer.history[-1]["minutes"] if trainer.history else 0.0
+    best = trainer.fit(out, started)
+    trainer.save_model(out, time.monotonic() - started)
+    return best
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="ltl-train", description=__doc__.splitlines()[0])
+    ap.add_argument("--landmarks", type=Path, required=True, help="landmarks.json of the city")
+    ap.add_argument("--tsv", type=Path, required=True, help="train.tsv (paths.json beside it)")
+    ap.add_argument("--out", type=Path, required=True, help="model directory to write")
+    ap.add_argument("--seed", type=int, default=TrainConfig.seed)
+    ap.add_argument("--epochs", type=int, default=TrainConfig.epochs)
+    ap.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
+    ap.add_argument("--signals", default=",".join(SIGNALS),
+                    help=f"comma-separated weak signals (of {', '.join(SIGNALS)})")
+    ap.add_argument("--beta", type=float, default=TrainConfig.beta,
+                    help="1 = maximum marginal likelihood, 0 = uniform meritocratic")
+    ap.add_argument("--epsilon", type=float, default=TrainConfig.epsilon)
+    ap.add_argument("--no-memory", action="store_true", help="forget rewarded formulas")
+    ap.add_argument("--max-minutes", type=float, default=TrainConfig.max_minutes)
+    args = ap.parse_args(argv)
+    signals = tuple(s for s in args.signals.split(",") if s)
+    config = TrainConfig(epochs=args.epochs, seed=args.seed, signals=signals, beta=args.beta,
+                         epsilon=args.epsilon, memory=not args.no_memory,
+                         max_minutes=args.max_minutes)
+    try:
+        best = train_city(args.landmarks, args.tsv, args.out, config, resume=args.resume)
+    except (ValueError, OSError) as exc:
+        print(f"ltl-train: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps({"out": str(args.out), "dev": best}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
