@@ -231,8 +231,8 @@ def _osm_environment(name: str, path: Path, params: dict[str, Any]) -> Environme
     frame = LocalFrame(*params["center"])
     region = _region(params)
     minx, miny, maxx, maxy = region.buffer(50).bounds
-    (south, west, _), (north, east, _) = frame.to_geodetic(minx, miny), frame.to_geodetic(maxx,
-                                                                                          maxy)
+    south, west, _ = frame.to_geodetic(minx, miny)
+    north, east, _ = frame.to_geodetic(maxx, maxy)
     try:
         extract = read_osm(str(path), (south, west, north, east))
     except OsmReadError as err:
