@@ -46,6 +46,8 @@ RESULT_KEYS: dict[str, type | tuple[type, ...]] = {
     "superseded": bool,
 }
 STAMP_KEYS: dict[str, type] = {"sec": int, "nanosec": int}
+# The keys of the parser's /ltl/result that the planner reads (the parser documents them all).
+PARSE_RESULT_KEYS: dict[str, type | tuple[type, ...]] = {"id": str, "postfix": _OPTIONAL_STR}
 
 
 def plan_result(task_id: str, postfix: str, plan: Plan, start: int,
@@ -97,6 +99,16 @@ def check_result(payload: Any) -> dict[str, Any]:
     if payload["error"] is None and not payload["cells"]:
         raise ValueError("/plan/result: a plan has at least its start cell")
     return payload
+
+
+def parsed_task(text: str | bytes) -> tuple[str, str | None]:
+    """(instruction id, postfix or None for a parse error) of a /ltl/result message."""
+    try:
+        payload = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise ValueError(f"/ltl/result is not JSON: {err}") from None
+    check_keys(payload, PARSE_RESULT_KEYS, "/ltl/result")
+    return payload["id"], payload["postfix"]
 
 
 def _stamp(stamp: tuple[int, int]) -> dict[str, int]:

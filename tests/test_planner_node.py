@@ -1,0 +1,126 @@
+"""The planner node as a real process over DDS: a task waits for the map (then errors), learns its
+instruction id from the parser's result, gets a path whose stamp matches its result, replaces the
+plan being flown (superseded), plans from the drone's fix, and survives malformed tasks."""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+from nav_msgs.msg import Path as PathMsg
+from sensor_msgs.msg import NavSatFix
+from std_msgs.msg import String
+
+from ltl_planner_node import ltl
+from ltl_planner_node.interfaces import result_from_json
+from ltl_planner_node.planner import plan
+from osm_map_server.environment import load_environment
+from osm_map_server.interfaces import environment_to_json
+from ros_graph import LATCHED, spin_until
+
+PLANNER = str(Path(sys.executable).parent / "planner")
+DISCOVERY_S = 20.0
+ANSWER_S = 15.0
+
+
+@pytest.fixture(scope="module")
+def helsinki():
+    return load_environment("helsinki")
+
+
+class Wire:
+    """The test node's ends of the planner's topics."""
+
+    def __init__(self, node):
+        self.node = node
+        self.results: list[dict] = []
+        self.paths: list[PathMsg] = []
+        self.task = node.create_publisher(String, "/ltl/task", 10)
+        self.parse = node.create_publisher(String, "/ltl/result", 10)
+        self.fix = node.create_publisher(NavSatFix, "/drone/fix", 10)
+        self.graph = node.create_publisher(String, "/map/graph", LATCHED)
+        node.create_subscription(String, "/plan/result",
+                                 lambda m: self.results.append(result_from_json(m.data)), 10)
+        node.create_subscription(PathMsg, "/plan/path", self.paths.append, 10)
+
+    def send(self, postfix: str, instruction_id: str | None = None) -> None:
+        """What the parser does: its result first (when there is an id), then the task."""
+        if instruction_id is not None:
+            self.parse.publish(String(data=json.dumps({
+                "id": instruction_id, "instruction": "test", "postfix": postfix,
+                "infix": None, "score": 0.0, "nbest": [], "landmarks": [], "readback": None,
+                "error": None})))
+        self.task.publish(String(data=postfix))
+
+    def result(self, instruction_id: str, superseded: bool = False) -> dict:
+        found = lambda: [r for r in self.results  # noqa: E731
+                         if r["id"] == instruction_id and r["superseded"] == superseded]
+        spin_until(self.node, lambda: bool(found()), ANSWER_S, f"/plan/result {instruction_id}")
+        return found()[0]
+
+    def path_for(self, result: dict) -> PathMsg:
+        stamp = (result["stamp"]["sec"], result["stamp"]["nanosec"])
+        match = lambda: [p for p in self.paths  # noqa: E731
+                         if (p.header.stamp.sec, p.header.stamp.nanosec) == stamp]
+        spin_until(self.node, lambda: bool(match()), ANSWER_S, "the /plan/path of a result")
+        return match()[0]
+
+
+def test_planner_node_end_to_end(spawn, ros_node, helsinki):
+    wire = Wire(ros_node)
+    planner = spawn(PLANNER, "--ros-args", "-p", "map_timeout:=2.0", "-p", "id_wait:=0.3",
+                    name="planner")
+    for topic in ("/ltl/task", "/ltl/result", "/map/graph", "/drone/fix"):
+        spin_until(ros_node, lambda t=topic: ros_node.count_subscribers(t) > 0, DISCOVERY_S,
+                   f"the planner subscribed to {topic}")
+    spin_until(ros_node, lambda: ros_node.count_publishers("/plan/result") > 0, DISCOVERY_S,
+               "the planner's /plan/result")
+
+    # A task before any map waits for it, then errors; it gets its own id (no parser result).
+    wire.send("at_porthania F")
+    early = wire.result("task-1")
+    assert early["error"] == "no map on /map/graph within map_timeout=2 s"
+    assert early["cells"] == [] and early["cost"] is None
+
+    # With the map: the parser's id, the cheapest plan, and a path stamped like its result.
+    wire.graph.publish(String(data=environment_to_json(helsinki)))
+    task = "at_ateneum at_porthania F & F at_kaisa_talo ! G &"
+    wire.send(task, "instr-7")
+    first = wire.result("instr-7")
+    expected = plan(helsinki.graph, task, helsinki.home_cell)
+    assert first["error"] is None and first["start"] == helsinki.home_cell
+    assert first["cells"] == expected.cells and first["landmarks"] == expected.landmarks
+    assert first["cost"] == pytest.approx(expected.cost)
+    assert first["infix"] == ltl.to_infix(ltl.parse_postfix(task))
+    path = wire.path_for(first)
+    assert path.header.frame_id == "map" and len(path.poses) == len(first["cells"])
+    for pose, cell in zip(path.poses, first["cells"]):
+        east, north = helsinki.graph.nodes[cell]["enu"]
+        assert (pose.pose.position.x, pose.pose.position.y) == pytest.approx((east, north))
+
+    # Errors leave the node running and the plan being flown in place.
+    wire.send("at_porthania &", "instr-8")
+    assert "malformed formula" in wire.result("instr-8")["error"]
+    wire.send("at_nowhere F")
+    assert "unknown proposition(s) at_nowhere" in wire.result("task-2")["error"]
+    wire.send("at_porthania F at_porthania ! G &", "instr-9")
+    assert "unsatisfiable" in wire.result("instr-9")["error"]
+    assert not any(r["superseded"] for r in wire.results)
+
+    # A new plan replaces the one being flown, which is reported superseded, stamp and all; the
+    # start is the cell of the drone's fix.
+    station = helsinki.landmark("Helsinki Central Railway Station")
+    wire.fix.publish(NavSatFix(latitude=station.lat, longitude=station.lon))
+    for attempt in range(5):  # the fix and the task travel on different topics
+        wire.send("at_porthania F", f"instr-10.{attempt}")
+        latest = wire.result(f"instr-10.{attempt}")
+        if latest["start"] == station.cell:
+            break
+        wire.fix.publish(NavSatFix(latitude=station.lat, longitude=station.lon))
+    assert latest["start"] == station.cell and latest["landmarks"][0] == station.name
+    replaced = wire.result("instr-7", superseded=True)
+    assert {k: v for k, v in replaced.items() if k != "superseded"} == \
+        {k: v for k, v in first.items() if k != "superseded"}
+    assert latest["landmarks"][-1] == "Porthania"
+    assert planner.popen.poll() is None, planner.output()
