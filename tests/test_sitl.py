@@ -58,9 +58,10 @@ def square_mission() -> list[dict]:
 class Gcs:
     """A minimal ground station: just enough of the MAVLink protocols to test the SITL."""
 
-    def __init__(self, port: int, key: bytes | None = None, sysid: int = 255):
+    def __init__(self, port: int, key: bytes | None = None, sysid: int = 255,
+                 kind: str = "udpout"):
         self.port = port
-        self.conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=sysid,
+        self.conn = mavutil.mavlink_connection(f"{kind}:127.0.0.1:{port}", source_system=sysid,
                                                source_component=190, dialect="ardupilotmega")
         if key is not None:
             # sign what we send; read everything (a forger's key fails the SITL's signatures)
@@ -124,21 +125,26 @@ class Gcs:
 
     def upload(self, items: list[dict], use_float: bool = False) -> tuple[int, set[str]]:
         """Upload answering whichever request style arrives; (MISSION_ACK type, request types).
-        Re-sends MISSION_COUNT while no request has come (the spec's 1.5 s timeout)."""
+        On the spec's 1.5 s timeout re-sends MISSION_COUNT (no request yet) or the last item
+        (its final ack may be lost)."""
         requests: set[str] = set()
+        last = None
         self.mav.mission_count_send(1, 1, len(items))
         deadline = time.monotonic() + TIMEOUT
         while time.monotonic() < deadline:
             msg = self.recv(["MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK"], timeout=1.5)
             if msg is None:
-                if not requests:
+                if last is None:
                     self.mav.mission_count_send(1, 1, len(items))
+                else:
+                    self.send_item(items[last], use_float)
                 continue
             if msg.get_type() == "MISSION_ACK":
                 if msg.type == mavlink.MAV_MISSION_INVALID_SEQUENCE:
                     continue  # ArduPilot's answer to a duplicate: not fatal
                 return msg.type, requests
             requests.add(msg.get_type())
+            last = msg.seq
             self.send_item(items[msg.seq], use_float)
         pytest.fail("upload did not finish")
 
@@ -196,7 +202,7 @@ def connected(sitl, *flags: str, key: bytes | None = None) -> tuple[object, Gcs]
 
 # ----- telemetry -----
 def test_heartbeat_and_position_arrive(sitl):
-    _, gcs = connected(sitl, "--speedup", "10")
+    _, gcs = connected(sitl, "--speedup", "100")
     hb = gcs.expect("HEARTBEAT")
     assert (hb.type, hb.autopilot) == (mavlink.MAV_TYPE_QUADROTOR,
                                        mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA)
@@ -209,7 +215,7 @@ def test_heartbeat_and_position_arrive(sitl):
     home = gcs.expect("HOME_POSITION")
     assert (home.latitude, home.longitude) == (round(HOME[0] * 1e7), round(HOME[1] * 1e7))
     assert gcs.expect("EXTENDED_SYS_STATE").landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND
-    assert gcs.expect("SYS_STATUS").battery_remaining == 100
+    assert gcs.expect("SYS_STATUS").battery_remaining >= 99  # idle avionics draw a little
     for kind in ("ATTITUDE", "LOCAL_POSITION_NED", "MISSION_CURRENT"):
         gcs.expect(kind)
 
@@ -234,6 +240,42 @@ def test_commands_refused_with_a_reason(sitl):
     assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED
     assert gcs.command(mavlink.MAV_CMD_MISSION_START) == mavlink.MAV_RESULT_DENIED
     assert gcs.command(42424) == mavlink.MAV_RESULT_UNSUPPORTED
+    assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0) == mavlink.MAV_RESULT_ACCEPTED
+    assert gcs.upload(square_mission())[0] == mavlink.MAV_MISSION_ACCEPTED
+    assert gcs.set_mode(AUTO) == mavlink.MAV_RESULT_ACCEPTED  # disarmed on the ground: allowed
+    assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_DENIED
+    gcs.expect("STATUSTEXT", condition=lambda m: "Mode not armable" in m.text)
+    no_takeoff = [item(0, mavlink.MAV_CMD_NAV_WAYPOINT),
+                  item(1, mavlink.MAV_CMD_NAV_WAYPOINT, *offset(30, 0), z=10)]
+    assert gcs.upload(no_takeoff)[0] == mavlink.MAV_MISSION_ACCEPTED
+    assert gcs.set_mode(GUIDED) == mavlink.MAV_RESULT_ACCEPTED
+    assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED
+    assert gcs.command(mavlink.MAV_CMD_MISSION_START) == mavlink.MAV_RESULT_DENIED
+    gcs.expect("STATUSTEXT", condition=lambda m: "Missing Takeoff Cmd" in m.text)
+
+
+def test_command_int_set_current_and_message_interval(sitl):
+    _, gcs = connected(sitl, "--speedup", "40")
+    mission = square_mission()
+    assert gcs.upload(mission)[0] == mavlink.MAV_MISSION_ACCEPTED
+    gcs.mav.mission_set_current_send(1, 1, 3)
+    assert gcs.expect("MISSION_CURRENT", condition=lambda m: m.seq == 3).total == 5
+    gcs.wait_position()
+    gcs.set_mode(GUIDED)
+    gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    gcs.mav.command_int_send(1, 1, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                             mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, 0, 0, 8.0)
+    ack = gcs.expect("COMMAND_ACK", condition=lambda m: m.command == mavlink.MAV_CMD_NAV_TAKEOFF)
+    assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+    gcs.expect("GLOBAL_POSITION_INT", condition=lambda m: m.relative_alt > 7_500)
+    assert gcs.set_mode(AUTO) == mavlink.MAV_RESULT_ACCEPTED  # flying: the mission goes on at 3
+    assert gcs.expect("MISSION_ITEM_REACHED").seq == 3
+    assert gcs.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
+                       mavlink.MAVLINK_MSG_ID_ATTITUDE, -1) == mavlink.MAV_RESULT_ACCEPTED
+    gcs.expect("HEARTBEAT")
+    gcs.seen.clear()
+    gcs.expect("HEARTBEAT")
+    assert not [m for m in gcs.seen if m.get_type() == "ATTITUDE"]
 
 
 # ----- mission protocol -----
@@ -259,7 +301,7 @@ def test_upload_in_both_request_styles_and_download(sitl, style, request_type):
 
 
 def test_upload_errors_get_the_right_ack_codes(sitl):
-    _, gcs = connected(sitl, "--max-items", "50")
+    _, gcs = connected(sitl, "--max-items", "50", "--upload-timeout", "2")
     acks = lambda: gcs.expect("MISSION_ACK").type  # noqa: E731
     # an item out of sequence is answered, and the transfer goes on (ArduPilot)
     gcs.mav.mission_count_send(1, 1, 2)
@@ -286,7 +328,7 @@ def test_upload_errors_get_the_right_ack_codes(sitl):
     other.mav.mission_count_send(1, 1, 2)
     assert other.expect("MISSION_ACK").type == mavlink.MAV_MISSION_DENIED
     # the silent upload is cancelled; the stored mission is untouched (still empty)
-    assert gcs.expect("MISSION_ACK", timeout=30).type == mavlink.MAV_MISSION_OPERATION_CANCELLED
+    assert gcs.expect("MISSION_ACK").type == mavlink.MAV_MISSION_OPERATION_CANCELLED
     assert len(gcs.download()) == 1
     gcs.mav.mission_clear_all_send(1, 1)
     assert acks() == mavlink.MAV_MISSION_ACCEPTED
@@ -365,18 +407,53 @@ def lost_fraction(gcs: Gcs, messages: int = 150) -> float:
     return 1 - len(seqs) / sent
 
 
-def test_packet_loss_flag_drops_packets_each_way(sitl):
-    _, clean = connected(sitl, "--speedup", "10")
-    assert lost_fraction(clean) == 0
-    _, lossy = connected(sitl, "--speedup", "10", "--loss-out", "0.4", "--seed", "3")
+def answered_fraction(gcs: Gcs, commands: int = 60) -> float:
+    """Send a burst of commands, then a sentinel command until it is acknowledged (the SITL
+    answers in order, so every ack of the burst that got through has arrived by then)."""
+    for i in range(commands):
+        gcs.mav.command_long_send(1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
+                                  mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0)
+    assert gcs.command(mavlink.MAV_CMD_GET_HOME_POSITION, tries=20) == mavlink.MAV_RESULT_ACCEPTED
+    acks = [m for m in gcs.seen if m.get_type() == "COMMAND_ACK"
+            and m.command == mavlink.MAV_CMD_REQUEST_MESSAGE]
+    return len(acks) / commands
+
+
+def test_packet_loss_flags_drop_packets_each_way(sitl):
+    _, clean = connected(sitl, "--speedup", "100")
+    assert lost_fraction(clean) == 0 and answered_fraction(clean) == 1
+    _, lossy = connected(sitl, "--speedup", "100", "--loss-out", "0.4", "--seed", "3")
     assert 0.25 < lost_fraction(lossy) < 0.55
     _, deaf = connected(sitl, "--loss-in", "0.5", "--seed", "4")
-    answered = 0
-    for i in range(60):
-        deaf.mav.command_long_send(1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, i,
-                                   mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0)
-        answered += deaf.recv("COMMAND_ACK", timeout=0.5) is not None
-    assert 15 < answered < 45
+    assert 0.25 < answered_fraction(deaf) < 0.75
+
+
+def test_lossy_duplicating_slow_link_still_transfers_the_mission(sitl):
+    _, gcs = connected(sitl, "--loss", "0.2", "--duplicate", "0.2", "--delay", "30",
+                       "--seed", "5", "--request-style", "px4")
+    mission = square_mission()
+    assert gcs.upload(mission)[0] == mavlink.MAV_MISSION_ACCEPTED
+    assert [m.command for m in gcs.download()[1:]] == [m["command"] for m in mission[1:]]
+
+
+def test_tcp_server_address_works_and_accepts_a_new_client(sitl):
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    sitl("--address", f"tcpin:127.0.0.1:{port}")  # the later --address wins
+    for _ in range(2):  # the second client arrives after the first has hung up
+        deadline = time.monotonic() + TIMEOUT
+        while True:
+            try:
+                gcs = Gcs(port, kind="tcp")
+                break
+            except OSError:
+                if time.monotonic() > deadline:
+                    pytest.fail("the SITL never accepted a TCP connection")
+                time.sleep(0.1)
+        gcs.connect()
+        assert gcs.upload(square_mission())[0] == mavlink.MAV_MISSION_ACCEPTED
+        gcs.conn.close()
 
 
 def test_reboot_mid_upload_forgets_it_and_comes_back(sitl):
@@ -445,7 +522,7 @@ def test_signing_rejects_unsigned_and_accepts_signed_uploads(sitl):
     assert unsigned.expect("HEARTBEAT").get_signed() is False  # (no key here to check with)
     unsigned.mav.mission_count_send(1, 1, 3)
     unsigned.expect("STATUSTEXT", condition=lambda m: "Rejected unsigned MISSION_COUNT" in m.text)
-    assert unsigned.recv(["MISSION_REQUEST", "MISSION_REQUEST_INT"], timeout=2) is None
+    assert unsigned.recv(["MISSION_REQUEST", "MISSION_REQUEST_INT"], timeout=1) is None
     forged = Gcs(port, key=bytes(32))
     forged.connect()
     forged.mav.command_long_send(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0,

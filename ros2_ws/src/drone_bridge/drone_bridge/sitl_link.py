@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import logging
 import random
+import socket
 import time
 from collections import deque
 from dataclasses import dataclass
@@ -115,9 +116,28 @@ class FaultyLink:
         while self._outgoing and self._outgoing[0][0] <= now:
             self._send_now(self._outgoing.popleft()[1])
 
+    def _drop_closed_tcp_peer(self) -> None:
+        """pymavlink's tcpin never notices an orderly close (select keeps firing on EOF), so
+        look for it here and go back to listening for the next client."""
+        port = getattr(self.conn, "port", None)
+        if not hasattr(self.conn, "listen") or port is None:
+            return
+        try:
+            closed = port.recv(1, socket.MSG_PEEK) == b""
+        except (BlockingIOError, InterruptedError):
+            return
+        except OSError:
+            closed = True
+        if closed:
+            log.info("TCP client disconnected; listening again")
+            port.close()
+            self.conn.port = None
+            self.conn.fd = self.conn.listen.fileno()
+
     def poll(self) -> list[mavlink.MAVLink_message]:
         """Read what arrived; drop, duplicate or delay it as configured."""
         now = self.clock()
+        self._drop_closed_tcp_peer()
         for _ in range(MAX_MESSAGES_PER_POLL):
             msg = self.conn.recv_msg()
             if msg is None:

@@ -154,6 +154,7 @@ class Vehicle:
     speed: float = 0.0  # horizontal speed limit now (DO_CHANGE_SPEED), m/s
     events: list[Event] = field(default_factory=list)
     _legs: list[Leg] = field(default_factory=list)
+    _hold: Leg | None = None  # where to stay when no legs are left
     _hold_until: float | None = None
     _arrived: bool = False
     _idle_since: float = 0.0
@@ -396,7 +397,7 @@ class Vehicle:
                 self._complete_leg()
             return
         self.landed = False
-        target = leg or Leg(*self.position)
+        target = leg or self._hold or Leg(*self.position)
         desired = self._desired_velocity(target)
         p = self.params
         dv = [d - v for d, v in zip(desired, self.velocity)]
@@ -445,9 +446,11 @@ class Vehicle:
         self.position[2] = 0.0
         self.velocity = [0.0, 0.0, 0.0]
         self.landed = True
+        self._hold = None
 
     def _complete_leg(self) -> None:
         leg = self._legs.pop(0)
+        self._hold = None if leg.land else leg
         if leg.land and self.armed:
             self.say(mavlink.MAV_SEVERITY_INFO, "Land complete")
             if self.mode == Mode.AUTO and self.mission_running:
@@ -455,7 +458,8 @@ class Vehicle:
             self.disarm()
 
     def _hold_here(self) -> None:
-        self._legs = [] if self.landed else [Leg(*self.position)]
+        self._legs = []
+        self._hold = None if self.landed else Leg(*self.position)
 
     def _rtl_legs(self) -> list[Leg]:
         up = max(self.position[2], self.params.rtl_altitude)
