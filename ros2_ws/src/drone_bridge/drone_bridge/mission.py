@@ -106,7 +106,7 @@ class Mission:
 
     @property
     def waypoint_count(self) -> int:
-        return sum(1 for item in self.items if item.command == MAV_CMD_NAV_WAYPOINT)
+        return sum(1 for item in self.items[1:] if item.command == MAV_CMD_NAV_WAYPOINT)
 
     @property
     def last_seq(self) -> int:

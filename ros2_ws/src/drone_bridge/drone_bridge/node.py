@@ -144,10 +144,16 @@ class MissionRunner(threading.Thread):
             return
         vehicle.pump(0.1)
         with self._lock:
-            if (self._state == "flying" and self._job is not None
-                    and vehicle.mission_done(self._job.mission)):
+            if self._state != "flying" or self._job is None:
+                return
+            if vehicle.mission_done(self._job.mission):
                 self._state = "done"
                 self.log(f"mission {self._job.mission_id} done")
+            elif not vehicle.telemetry.armed:  # landed, rebooted or disarmed by someone else
+                self._state = "failed"
+                self._error = (f"vehicle disarmed at item {vehicle.telemetry.mission_current} "
+                               f"before the mission finished")
+                self.log(f"mission {self._job.mission_id}: {self._error}")
 
     def _reconnect(self) -> None:
         vehicle = self.vehicle
@@ -206,8 +212,10 @@ def landmark_poses(points: list[tuple[float, float]], env: Environment) -> dict[
 
 
 def _descriptor(text: str, lo: float | None = None, hi: float | None = None,
-                integer: bool = False) -> ParameterDescriptor:
-    d = ParameterDescriptor(description=text)
+                integer: bool = False, read_only: bool = True) -> ParameterDescriptor:
+    """Connection and timing parameters are read once at start-up, hence read-only; the
+    mission-shaping ones (read_only=False) apply to the next plan."""
+    d = ParameterDescriptor(description=text, read_only=read_only)
     if lo is not None and integer:
         d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
     elif lo is not None:
@@ -218,12 +226,13 @@ def _descriptor(text: str, lo: float | None = None, hi: float | None = None,
 PARAMETERS: dict[str, tuple[Any, ParameterDescriptor]] = {
     "mavlink_address": ("udpout:127.0.0.1:14550", _descriptor(
         "pymavlink address of the vehicle (udpout:HOST:PORT, udpin:..., tcp:HOST:PORT)")),
-    "altitude": (30.0, _descriptor("flight altitude above home, m", 1.0, 500.0)),
+    "altitude": (30.0, _descriptor("flight altitude above home, m", 1.0, 500.0,
+                                   read_only=False)),
     "speed": (5.0, _descriptor("cruise speed, m/s (0 = the vehicle's default)", 0.0, 50.0)),
-    "end_action": ("land", _descriptor("how the mission ends: land | rtl")),
+    "end_action": ("land", _descriptor("how the mission ends: land | rtl", read_only=False)),
     "thin_tolerance": (1.0, _descriptor(
         "drop path points closer than this to the straight line through their neighbours "
-        "(landmarks always stay), m", 0.0, 100.0)),
+        "(landmarks always stay), m", 0.0, 100.0, read_only=False)),
     "message_timeout": (1.5, _descriptor("mission protocol per-message timeout, s", 0.05, 30.0)),
     "item_timeout": (0.25, _descriptor("mission protocol per-item timeout, s", 0.01, 10.0)),
     "retries": (5, _descriptor("mission protocol resends before giving up", 0, 50, True)),
@@ -234,9 +243,11 @@ PARAMETERS: dict[str, tuple[Any, ParameterDescriptor]] = {
     "arm_timeout": (30.0, _descriptor("wait for position and arming, s", 1.0, 600.0)),
     "takeoff_timeout": (60.0, _descriptor("wait for the take-off altitude, s", 1.0, 600.0)),
     "result_wait": (1.0, _descriptor(
-        "how long a /plan/path waits for its /plan/result (for the id), s", 0.0, 30.0)),
+        "how long a /plan/path waits for its /plan/result (for the id), s", 0.0, 30.0,
+        read_only=False)),
     "plan_file": ("", _descriptor(
-        "export every mission as a QGroundControl .plan file here ('' = no export)")),
+        "export every mission as a QGroundControl .plan file here ('' = no export)",
+        read_only=False)),
     "signing_key": ("", _descriptor("MAVLink 2 signing key, 64 hex digits ('' = unsigned)")),
 }
 
@@ -320,8 +331,8 @@ class BridgeNode(Node):
     def _dispatch_paths(self) -> None:
         """Fly the newest path whose result arrived (or waited long enough), once a map is in."""
         wait = self.get_parameter("result_wait").value
-        ready = [(t, m) for t, m in self._paths
-                 if self._stamp(m) in self._results or time.monotonic() - t >= wait]
+        ready = [p for p in self._paths
+                 if self._stamp(p[1]) in self._results or time.monotonic() - p[0] >= wait]
         if not ready:
             return
         if self.env is None:

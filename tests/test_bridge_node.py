@@ -1,0 +1,157 @@
+"""The `bridge` node as its own process with `drone-sitl` as another, over real DDS and real UDP:
+a latched /map/graph (a real environment from osm_map_server), a /plan/path with its
+/plan/result, and the node's /mission/status, /drone/fix, /drone/pose and /drone/status."""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import networkx as nx
+import pytest
+from geometry_msgs.msg import PoseStamped
+from nav_msgs.msg import Path as PathMsg
+from sensor_msgs.msg import NavSatFix
+from std_msgs.msg import String
+
+from drone_bridge import interfaces
+from osm_map_server.environment import load_environment
+from osm_map_server.interfaces import check_keys, environment_to_json
+from ros_graph import LATCHED, shared_data, spin_until
+from test_mission_protocol import SITL, free_udp_port
+
+BRIDGE = str(Path(sys.executable).with_name("bridge"))
+TIMEOUT = 90.0  # deadlines for a loaded machine; never asserted as durations
+
+
+@pytest.fixture(scope="module")
+def env():
+    shared_data("rss2020-osm", "boston", "landmarks.json")
+    return load_environment("boston")
+
+
+class Graph:
+    """The test's side of the graph: publishes map and plans, records what the bridge says."""
+
+    def __init__(self, node, env):
+        self.node, self.env = node, env
+        self.map_pub = node.create_publisher(String, "/map/graph", LATCHED)
+        self.path_pub = node.create_publisher(PathMsg, interfaces.PATH_TOPIC, 10)
+        self.result_pub = node.create_publisher(String, interfaces.PLAN_RESULT_TOPIC, 10)
+        self.status: list[dict] = []
+        self.drone: list[dict] = []
+        self.fixes: list[NavSatFix] = []
+        self.poses: list[PoseStamped] = []
+        node.create_subscription(String, interfaces.MISSION_STATUS_TOPIC,
+                                 lambda m: self.status.append(json.loads(m.data)), 50)
+        node.create_subscription(String, interfaces.DRONE_STATUS_TOPIC,
+                                 lambda m: self.drone.append(json.loads(m.data)), 50)
+        node.create_subscription(NavSatFix, interfaces.FIX_TOPIC, self.fixes.append, 50)
+        node.create_subscription(PoseStamped, interfaces.POSE_TOPIC, self.poses.append, 50)
+        self.map_pub.publish(String(data=environment_to_json(env)))
+
+    def wait_link(self, state: str) -> None:
+        spin_until(self.node, lambda: bool(self.drone) and self.drone[-1]["link"] == state,
+                   TIMEOUT, f"/drone/status link {state!r}")
+
+    def send_plan(self, plan_id: str, cells: list[int], sec: int) -> None:
+        """/plan/result then /plan/path with the same stamp, as the planner does."""
+        spin_until(self.node, lambda: self.path_pub.get_subscription_count() > 0, TIMEOUT,
+                   "the bridge subscribed to /plan/path")
+        g = self.env.graph
+        landmarks = [g.nodes[c]["landmark"] for c in cells if g.nodes[c]["landmark"]]
+        self.result_pub.publish(String(data=json.dumps({
+            "id": plan_id, "postfix": "x F", "infix": "F x", "landmarks": landmarks,
+            "cells": cells, "cost": 1.0, "start": cells[0], "stamp": {"sec": sec, "nanosec": 7},
+            "error": None, "superseded": False})))
+        path = PathMsg()
+        path.header.frame_id = "map"
+        path.header.stamp.sec, path.header.stamp.nanosec = sec, 7
+        for cell in cells:
+            pose = PoseStamped()
+            pose.header = path.header
+            pose.pose.position.x, pose.pose.position.y = map(float, g.nodes[cell]["enu"])
+            path.poses.append(pose)
+        self.path_pub.publish(path)
+
+    def last(self, plan_id: str) -> dict | None:
+        return next((s for s in reversed(self.status) if s["id"] == plan_id), None)
+
+    def wait_state(self, plan_id: str, *states: str) -> dict:
+        spin_until(self.node, lambda: (self.last(plan_id) or {}).get("state") in states,
+                   TIMEOUT, f"mission {plan_id} in state {states}")
+        return self.last(plan_id)
+
+
+def start_sitl(spawn, env, port: int, *flags: str):
+    lat, lon = env.graph.nodes[env.home_cell]["latlon"]
+    return spawn(SITL, "--address", f"udpin:127.0.0.1:{port}", "--home", f"{lat},{lon},10",
+                 *flags, name="drone-sitl")
+
+
+def start(spawn, env, *sitl_flags: str, **params):
+    """drone-sitl and the bridge pointed at it: (bridge, sitl, port)."""
+    port = free_udp_port()
+    sitl = start_sitl(spawn, env, port, *sitl_flags)
+    args = {"mavlink_address": f"udpout:127.0.0.1:{port}", "altitude": 10.0,
+            "connect_timeout": 5.0, "heartbeat_timeout": 1.5, **params}
+    argv = [BRIDGE, "--ros-args"]
+    for key, value in args.items():
+        argv += ["-p", f"{key}:={value}"]
+    return spawn(*argv, name="bridge"), sitl, port
+
+
+def route_to(env, landmark) -> list[int]:
+    return nx.shortest_path(env.graph, env.home_cell, landmark.cell)
+
+
+def test_bridge_flies_a_plan_and_reports_progress(spawn, ros_node, env, tmp_path) -> None:
+    plan_file = tmp_path / "mission.plan"
+    bridge, _, _ = start(spawn, env, "--speedup", "50", plan_file=str(plan_file))
+    graph = Graph(ros_node, env)
+    graph.wait_link("connected")
+    goal = env.landmarks[0]
+    graph.send_plan("plan-1", route_to(env, goal), sec=100)
+    status = graph.wait_state("plan-1", "done", "failed")
+    assert status["state"] == "done" and status["error"] is None, (status, bridge.output())
+    assert status["done"] and status["total"] >= 4
+    check_keys(status, interfaces.MISSION_STATUS_KEYS, "/mission/status")
+    # every item after home reached, in order; the landmark waypoint among them
+    assert status["items_reached"] == list(range(1, status["total"]))
+    assert status["landmarks_reached"][-1] == goal.name
+    assert json.loads(plan_file.read_text())["fileType"] == "Plan"
+    spin_until(ros_node, lambda: len(graph.fixes) >= 3 and graph.poses, TIMEOUT,
+               "fix and pose messages")
+    goal_lat, goal_lon = env.graph.nodes[goal.cell]["latlon"]
+    assert abs(graph.fixes[-1].latitude - goal_lat) < 1e-4  # ~10 m: landed at the goal
+    assert abs(graph.fixes[-1].longitude - goal_lon) < 1e-4
+    assert graph.poses[-1].header.frame_id == "map"
+    check_keys(graph.drone[-1], interfaces.DRONE_STATUS_KEYS, "/drone/status")
+    assert bridge.popen.poll() is None, bridge.output()
+
+
+def test_new_plan_replaces_the_running_one_and_the_link_comes_back(spawn, ros_node,
+                                                                   env) -> None:
+    bridge, sitl, port = start(spawn, env, "--speedup", "3")
+    graph = Graph(ros_node, env)
+    graph.wait_link("connected")
+    by_distance = sorted(env.landmarks, key=lambda lm: nx.shortest_path_length(
+        env.graph, env.home_cell, lm.cell, weight="length"))
+    graph.send_plan("first", route_to(env, by_distance[-1]), sec=200)
+    graph.wait_state("first", "flying")
+    graph.send_plan("second", route_to(env, by_distance[0]), sec=201)
+    graph.wait_state("first", "replaced")
+    graph.wait_state("second", "flying")
+    # the vehicle disappears mid-flight: link lost, the mission cannot finish
+    sitl.stop()
+    graph.wait_link("lost")
+    assert graph.drone[-1]["error"]
+    # a vehicle comes back on the same port: the bridge reconnects by itself and flies again
+    start_sitl(spawn, env, port, "--speedup", "50")
+    graph.wait_link("connected")
+    assert graph.drone[-1]["reconnects"] >= 1
+    failed = graph.wait_state("second", "failed")
+    assert "disarmed" in failed["error"]
+    graph.send_plan("third", route_to(env, by_distance[0]), sec=202)
+    assert graph.wait_state("third", "done", "failed")["state"] == "done", bridge.output()
+    assert bridge.popen.poll() is None, bridge.output()
