@@ -330,6 +330,13 @@ def test_upload_errors_get_the_right_ack_codes(sitl):
     # the silent upload is cancelled; the stored mission is untouched (still empty)
     assert gcs.expect("MISSION_ACK").type == mavlink.MAV_MISSION_OPERATION_CANCELLED
     assert len(gcs.download()) == 1
+    # the GCS may cancel its own upload; the vehicle stops requesting and stays ready
+    gcs.mav.mission_count_send(1, 1, 4)
+    gcs.expect(["MISSION_REQUEST", "MISSION_REQUEST_INT"])
+    gcs.mav.mission_ack_send(1, 1, mavlink.MAV_MISSION_OPERATION_CANCELLED)
+    assert len(gcs.download()) == 1  # (a download would be DENIED while an upload ran)
+    gcs.mav.mission_write_partial_list_send(1, 1, 1, 2)
+    assert acks() == mavlink.MAV_MISSION_UNSUPPORTED
     gcs.mav.mission_clear_all_send(1, 1)
     assert acks() == mavlink.MAV_MISSION_ACCEPTED
 
@@ -467,6 +474,10 @@ def test_reboot_mid_upload_forgets_it_and_comes_back(sitl):
     assert len(gcs.download()) == 1  # nothing half-stored
     assert gcs.upload(mission)[0] == mavlink.MAV_MISSION_ACCEPTED  # reboots only once
     assert len(gcs.download()) == len(mission)
+    gcs.texts.clear()
+    assert gcs.command(mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 1) == mavlink.MAV_RESULT_ACCEPTED
+    gcs.expect("STATUSTEXT", condition=lambda m: m.text.startswith("ArduCopter"))
+    assert len(gcs.download()) == 1
 
 
 def test_sigusr1_reboots_mid_mission(sitl):

@@ -3,7 +3,8 @@ ArduPilot's MissionItemProtocol: the vehicle drives an upload by requesting item
 (MISSION_REQUEST in ArduPilot style, MISSION_REQUEST_INT in PX4 style), re-requests on its own
 timeout, answers an item that is not the one requested with MAV_MISSION_INVALID_SEQUENCE without
 giving up, aborts on a bad item, and cancels a stalled upload. Uploads are staged and replace the
-stored mission only when complete. Only MAV_MISSION_TYPE_MISSION is supported.
+stored mission only when complete. Only MAV_MISSION_TYPE_MISSION and whole-mission uploads are
+supported (other types and MISSION_WRITE_PARTIAL_LIST get MAV_MISSION_UNSUPPORTED).
 """
 from __future__ import annotations
 
@@ -76,6 +77,7 @@ class MissionServer:
             "MISSION_CLEAR_ALL": self._on_clear_all,
             "MISSION_SET_CURRENT": self._on_set_current,
             "MISSION_ACK": self._on_ack,
+            "MISSION_WRITE_PARTIAL_LIST": self._on_partial_write,
         }
 
     def handles(self, msg_type: str) -> bool:
@@ -233,7 +235,17 @@ class MissionServer:
             self.vehicle.say(mavlink.MAV_SEVERITY_WARNING, refused.reason)
 
     def _on_ack(self, msg: mavlink.MAVLink_message, now: float) -> None:
+        """The end of a download, or the GCS cancelling its upload (as the spec allows)."""
+        peer = (msg.get_srcSystem(), msg.get_srcComponent())
+        if self.upload is not None and self.upload.peer == peer:
+            if msg.type == mavlink.MAV_MISSION_OPERATION_CANCELLED:
+                log.info("mission upload cancelled by the GCS")
+                self.upload = None
+            return
         log.debug("GCS acknowledged a download: %d", msg.type)
+
+    def _on_partial_write(self, msg: mavlink.MAVLink_message, now: float) -> None:
+        self._ack(msg, mavlink.MAV_MISSION_UNSUPPORTED)  # whole-mission uploads only
 
     def _ack(self, msg: mavlink.MAVLink_message, result: int,
              mission_type: int = mavlink.MAV_MISSION_TYPE_MISSION) -> None:
