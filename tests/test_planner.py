@@ -130,7 +130,8 @@ def test_paper_patterns_match_shortest_paths(cambridge, goal, avoid):
     assert plan(graph, f"{g.proposition} F", home).cost == pytest.approx(shortest)
     without = graph.subgraph(set(graph) - {a.cell})
     detour = nx.shortest_path_length(without, home, g.cell, weight="length")
-    for task in (f"{g.proposition} F {a.proposition} ! G &", f"{a.proposition} ! {g.proposition} U"):
+    for task in (f"{g.proposition} F {a.proposition} ! G &",
+                 f"{a.proposition} ! {g.proposition} U"):
         found = plan(graph, task, home)
         assert found.cost == pytest.approx(detour) and a.cell not in found.cells
     tour = (nx.shortest_path_length(graph, home, a.cell, weight="length")

@@ -1,8 +1,8 @@
 """What the planner puts on (and takes off) the wire: topic names and the `/plan/result` JSON.
 
 Subscribed: `/ltl/task` (std_msgs/String, postfix LTL), `/ltl/result` (the parser's JSON, for the
-instruction id of a postfix), `/map/graph` (latched; topic, QoS and JSON in osm_map_server.interfaces), `/drone/fix`
-(sensor_msgs/NavSatFix: the start cell).
+instruction id of a postfix), `/map/graph` (latched; topic, QoS and JSON in
+osm_map_server.interfaces), `/drone/fix` (sensor_msgs/NavSatFix: the start cell).
 
 Published: `/plan/path` (nav_msgs/Path, frame "map", ENU metres, one pose per cell centre of the
 plan) and, just before it, `/plan/result` (std_msgs/String), one JSON object per task:
