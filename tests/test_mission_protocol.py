@@ -171,3 +171,74 @@ def test_clear_and_set_current(spawn) -> None:
     stored, _ = vehicle.mission.download()
     vehicle.close()
     assert len(stored) <= 1  # at most the home item remains
+
+
+def scripted_vehicle(port: int, order: list[tuple[int, str]], received: dict, stop) -> None:
+    """A vehicle that requests upload items in a fixed odd order (out of order, repeated,
+    both request messages): no simulator does this, so the test scripts it over real UDP."""
+    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=1,
+                                      source_component=1)
+    queue: list[tuple[int, str]] = []
+    last_heartbeat = 0.0
+
+    def request_next() -> None:
+        if not queue:
+            conn.mav.mission_ack_send(255, 190, mavutil.mavlink.MAV_MISSION_ACCEPTED)
+            return
+        seq, kind = queue.pop(0)
+        send = conn.mav.mission_request_send if kind == "old" else conn.mav.mission_request_int_send
+        send(255, 190, seq)
+
+    try:
+        while not stop.is_set():
+            if time.monotonic() - last_heartbeat > 0.2:
+                conn.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_QUADROTOR,
+                                        mavutil.mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 0, 0)
+                last_heartbeat = time.monotonic()
+            msg = conn.recv_match(blocking=True, timeout=0.05)
+            if msg is None:
+                continue
+            if msg.get_type() == "MISSION_COUNT":
+                queue[:] = list(order)
+                request_next()
+            elif msg.get_type() == "MISSION_ITEM_INT":
+                received.setdefault(msg.seq, []).append((msg.x, msg.y))
+                request_next()
+    finally:
+        conn.close()
+
+
+def test_out_of_order_and_repeated_requests_are_answered(spawn) -> None:
+    import threading
+
+    port = free_udp_port()
+    order = [(0, "int"), (2, "old"), (1, "int"), (1, "old"), (4, "int"), (3, "old"),
+             (3, "int"), (5, "old")]
+    received: dict[int, list] = {}
+    stop = threading.Event()
+    peer = threading.Thread(target=scripted_vehicle, args=(port, order, received, stop),
+                            daemon=True)
+    peer.start()
+    try:
+        vehicle = connected(f"udpout:127.0.0.1:{port}")
+        mission = build_mission(route(3), 30.0)
+        report = vehicle.mission.upload(mission.items)
+        vehicle.close()
+    finally:
+        stop.set()
+        peer.join(5)
+    assert report.request_kinds == {"MISSION_REQUEST", "MISSION_REQUEST_INT"}
+    assert report.duplicate_requests == 4  # 1 after 2, 1 again, 3 after 4, 3 again
+    assert sorted(received) == list(range(6))
+    assert all(pos == (mission.items[seq].x, mission.items[seq].y)
+               for seq, answers in received.items() for pos in answers)
+    assert len(received[1]) == 2 and len(received[3]) == 2
+
+
+def test_duplicated_packets_are_harmless(spawn) -> None:
+    address, _ = start_sitl(spawn, "--duplicate", "0.5", "--seed", "2")
+    vehicle = connected(address)
+    mission = build_mission(route(40), 30.0)
+    upload, _ = vehicle.mission.upload_verified(mission.items, attempts=1)
+    assert upload.duplicate_requests > 0
+    vehicle.close()

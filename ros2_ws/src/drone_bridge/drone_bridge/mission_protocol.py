@@ -79,7 +79,7 @@ class TransferReport:
     items: int
     seconds: float = 0.0
     retransmissions: int = 0
-    duplicate_requests: int = 0
+    duplicate_requests: int = 0  # requests for an item at or below the highest asked so far
     request_kinds: set[str] = field(default_factory=set)
     tolerated_acks: list[str] = field(default_factory=list)
     highest_request: int = -1  # upload: the highest item the vehicle asked for
