@@ -1,6 +1,7 @@
 """The planner node as a real process over DDS: a task waits for the map (then errors), learns its
 instruction id from the parser's result, gets a path whose stamp matches its result, replaces the
-plan being flown (superseded), plans from the drone's fix, and survives malformed tasks."""
+plan being flown (superseded) unless its mission ended, plans from the drone's fix, and survives
+malformed tasks."""
 from __future__ import annotations
 
 import json
@@ -40,6 +41,7 @@ class Wire:
         self.parse = node.create_publisher(String, "/ltl/result", 10)
         self.fix = node.create_publisher(NavSatFix, "/drone/fix", 10)
         self.graph = node.create_publisher(String, "/map/graph", LATCHED)
+        self.mission = node.create_publisher(String, "/mission/status", 10)
         node.create_subscription(String, "/plan/result",
                                  lambda m: self.results.append(result_from_json(m.data)), 10)
         node.create_subscription(PathMsg, "/plan/path", self.paths.append, 10)
@@ -71,7 +73,7 @@ def test_planner_node_end_to_end(spawn, ros_node, helsinki):
     wire = Wire(ros_node)
     planner = spawn(PLANNER, "--ros-args", "-p", "map_timeout:=2.0", "-p", "id_wait:=0.3",
                     name="planner")
-    for topic in ("/ltl/task", "/ltl/result", "/map/graph", "/drone/fix"):
+    for topic in ("/ltl/task", "/ltl/result", "/map/graph", "/drone/fix", "/mission/status"):
         spin_until(ros_node, lambda t=topic: ros_node.count_subscribers(t) > 0, DISCOVERY_S,
                    f"the planner subscribed to {topic}")
     spin_until(ros_node, lambda: ros_node.count_publishers("/plan/result") > 0, DISCOVERY_S,
@@ -123,4 +125,15 @@ def test_planner_node_end_to_end(spawn, ros_node, helsinki):
     assert {k: v for k, v in replaced.items() if k != "superseded"} == \
         {k: v for k, v in first.items() if k != "superseded"}
     assert latest["landmarks"][-1] == "Porthania"
+
+    # Once the bridge reports that mission done, the next plan supersedes nothing.
+    ended = latest["id"]
+    for attempt in range(5):  # the status and the task travel on different topics
+        wire.mission.publish(String(data=json.dumps({"mission_id": ended, "state": "done"})))
+        wire.send("at_ateneum F", f"instr-11.{attempt}")
+        wire.result(f"instr-11.{attempt}")  # comes after any superseded notice it caused
+        if not any(r["superseded"] and r["id"] == ended for r in wire.results):
+            break
+        ended = f"instr-11.{attempt}"
+    assert not any(r["superseded"] and r["id"] == ended for r in wire.results)
     assert planner.popen.poll() is None, planner.output()

@@ -2,7 +2,8 @@
 
 Subscribed: `/ltl/task` (std_msgs/String, postfix LTL), `/ltl/result` (the parser's JSON, for the
 instruction id of a postfix), `/map/graph` (latched; topic, QoS and JSON in
-osm_map_server.interfaces), `/drone/fix` (sensor_msgs/NavSatFix: the start cell).
+osm_map_server.interfaces), `/drone/fix` (sensor_msgs/NavSatFix: the start cell), `/mission/status` (the bridge's JSON: a plan whose
+mission ended is no longer being flown, so a newer plan does not supersede it).
 
 Published: `/plan/path` (nav_msgs/Path, frame "map", ENU metres, one pose per cell centre of the
 plan) and, just before it, `/plan/result` (std_msgs/String), one JSON object per task:
@@ -35,6 +36,7 @@ from .planner import Plan
 TASK_TOPIC = "/ltl/task"
 PARSE_RESULT_TOPIC = "/ltl/result"
 FIX_TOPIC = "/drone/fix"
+MISSION_STATUS_TOPIC = "/mission/status"
 PATH_TOPIC = "/plan/path"
 RESULT_TOPIC = "/plan/result"
 
@@ -48,6 +50,10 @@ RESULT_KEYS: dict[str, type | tuple[type, ...]] = {
 STAMP_KEYS: dict[str, type] = {"sec": int, "nanosec": int}
 # The keys of the parser's /ltl/result that the planner reads (the parser documents them all).
 PARSE_RESULT_KEYS: dict[str, type | tuple[type, ...]] = {"id": str, "postfix": _OPTIONAL_STR}
+# The keys of the bridge's /mission/status that the planner reads, and the states that end one.
+MISSION_STATUS_KEYS: dict[str, type | tuple[type, ...]] = {"mission_id": _OPTIONAL_STR,
+                                                           "state": str}
+MISSION_ENDED = ("done", "failed", "replaced")
 
 
 def plan_result(task_id: str, postfix: str, plan: Plan, start: int,
@@ -109,6 +115,16 @@ def parsed_task(text: str | bytes) -> tuple[str, str | None]:
         raise ValueError(f"/ltl/result is not JSON: {err}") from None
     check_keys(payload, PARSE_RESULT_KEYS, "/ltl/result")
     return payload["id"], payload["postfix"]
+
+
+def ended_mission(text: str | bytes) -> str | None:
+    """The plan id of a /mission/status that reports its mission ended, else None."""
+    try:
+        payload = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise ValueError(f"/mission/status is not JSON: {err}") from None
+    check_keys(payload, MISSION_STATUS_KEYS, "/mission/status")
+    return payload["mission_id"] if payload["state"] in MISSION_ENDED else None
 
 
 def _stamp(stamp: tuple[int, int]) -> dict[str, int]:

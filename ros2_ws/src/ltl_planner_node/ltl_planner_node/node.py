@@ -7,8 +7,9 @@ Every task gets exactly one result with its instruction id: the id comes from th
 /ltl/result with the same postfix (published just before the task; a task waits up to
 `id_wait` seconds for it, then gets its own id "task-<n>"). A task that arrives before the map
 waits up to `map_timeout` seconds, then gets an error result. The start is the cell of the last
-/drone/fix, or the map's home cell before any fix. A new plan replaces the one being flown: the
-old plan's result is published again with superseded=true, just before the new one. A task with
+/drone/fix, or the map's home cell before any fix. A new plan replaces the one being flown (the
+last one published, until /mission/status reports its mission ended): the old plan's result is
+published again with superseded=true, just before the new one. A task with
 no plan (malformed, unknown landmark, unsatisfiable) gets an error result and leaves the plan
 being flown alone.
 """
@@ -33,8 +34,9 @@ from osm_map_server.environment import Environment, MapError
 from osm_map_server.interfaces import GRAPH_TOPIC, LATCHED_QOS, MAP_FRAME, environment_from_json
 
 from . import ltl
-from .interfaces import (FIX_TOPIC, PARSE_RESULT_TOPIC, PATH_TOPIC, RESULT_TOPIC, TASK_TOPIC,
-                         error_result, parsed_task, plan_result, result_to_json, superseded)
+from .interfaces import (FIX_TOPIC, MISSION_STATUS_TOPIC, PARSE_RESULT_TOPIC, PATH_TOPIC,
+                         RESULT_TOPIC, TASK_TOPIC, ended_mission, error_result, parsed_task,
+                         plan_result, result_to_json, superseded)
 from .planner import (DEFAULT_MAX_EXPANSIONS, MAX_FORMULA_SIZE, Plan, PlanningError, as_formula,
                       formula_size, plan)
 
@@ -106,6 +108,7 @@ class Planner(Node):
         self.create_subscription(String, PARSE_RESULT_TOPIC, self._on_parse_result, QUEUE_DEPTH)
         self.create_subscription(String, GRAPH_TOPIC, self._on_map, LATCHED_QOS)
         self.create_subscription(NavSatFix, FIX_TOPIC, self._on_fix, qos_profile_sensor_data)
+        self.create_subscription(String, MISSION_STATUS_TOPIC, self._on_mission, QUEUE_DEPTH)
         self.create_timer(TICK_S, self._work)
         self.get_logger().info(f"planning tasks from {TASK_TOPIC} on {GRAPH_TOPIC}; results on "
                                f"{RESULT_TOPIC}, paths on {PATH_TOPIC}")
@@ -144,6 +147,16 @@ class Planner(Node):
         if msg.status.status != NavSatStatus.STATUS_NO_FIX and math.isfinite(msg.latitude) \
                 and math.isfinite(msg.longitude):
             self.fix = (msg.latitude, msg.longitude)
+
+    def _on_mission(self, msg: String) -> None:
+        """A plan whose mission ended is no longer being flown: nothing left to supersede."""
+        try:
+            ended = ended_mission(msg.data)
+        except ValueError as err:
+            self.get_logger().warning(f"ignoring a bad {MISSION_STATUS_TOPIC}: {err}")
+            return
+        if self.flying is not None and ended == self.flying["id"]:
+            self.flying = None
 
     # ------------------------------------------------------------------ work
     def _work(self) -> None:
