@@ -63,7 +63,7 @@ def test_ordered_sequences_follow_the_order(loop):
 def test_until_keeps_its_condition_until_the_goal(loop):
     check(loop, "at_a ! at_b U", 0, [0, 4, 5, 6, 3], 6)  # !A U B: never A before B
     check(loop, "at_a ! at_b U", 2, [2, 3], 1)
-    check(loop, "at_a at_b F U", 0, [0, 1, 2, 3], 3)  # F(A U F B) variants still plan
+    check(loop, "at_a at_b F U", 0, [0, 1, 2, 3], 3)  # A U F B: F B holds at once
 
 
 def test_disjunction_takes_the_cheaper_side(loop):
