@@ -8,8 +8,14 @@ node and the `drone-mission` CLI share it. Built to the spec and to ArduPilot's 
   on a fast link (an RTT estimate) but only give up after the spec's budget, (retries + 1) x the
   per-message (1.5 s) or per-item (250 ms) timeout since the last progress;
 - ArduPilot answers a duplicate item with MISSION_ACK MAV_MISSION_INVALID_SEQUENCE and keeps the
-  transfer open, so that ack is not fatal mid-upload; every other error ack fails by its name;
-- item 0 is home and ArduPilot overwrites it, so verification skips it.
+  transfer open, so that ack is not fatal mid-upload; it also tells us that the vehicle holds
+  the item we resent, i.e. its request for the next one was lost, which we answer at once
+  instead of waiting for its 250 ms re-request; every other error ack fails by its name;
+- verification downloads the mission and compares it, skipping item 0 (home), which ArduPilot
+  overwrites. (The MISSION_ACK opaque_id of newer MAVLink is not in pymavlink 2.4.50's
+  dialects, so the download is the check.)
+- a failed transfer restarts from MISSION_COUNT (upload_verified), which is how a vehicle that
+  rebooted mid-upload gets the whole mission.
 """
 from __future__ import annotations
 
