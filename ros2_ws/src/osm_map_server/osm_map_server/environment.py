@@ -31,7 +31,7 @@ REGISTRY_ENV_VAR = "DRONE_LTL_REGISTRY"
 OSM_SUFFIXES = (".osm", ".pbf", ".osm.pbf", ".xml", ".osm.bz2", ".osm.gz")
 # Every parameter an environment takes, with its default (None = required where used).
 DEFAULTS: dict[str, Any] = {"center": None, "radius": None, "shape": "square", "padding": 60.0,
-                            "cell_size": 40.0, "n_seeds": None, "seed": 0,
+                            "cell_size": 30.0, "n_seeds": None, "seed": 0,
                             "max_landmarks": 16, "min_separation": 30.0}
 RADIUS_RANGE = (10.0, 20_000.0)
 MAX_SEEDS = 200_000

@@ -12,7 +12,7 @@
 #                  to their bounding box padded by `padding` metres.
 #   shape:         square | circle (default square).
 #   padding:       metres added around a landmark list's bounding box (default 60).
-#   cell_size:     mean cell side in metres, sets the random seed count (default 40).
+#   cell_size:     mean cell side in metres, sets the random seed count (default 30).
 #   n_seeds:       random seed count (overrides cell_size).
 #   seed:          random seed of the seed points (default 0).
 #   max_landmarks: most landmarks picked from OSM tags (default 16).

@@ -37,7 +37,8 @@ def build_cell_graph(region: shapely.Polygon, anchors: np.ndarray, n_random: int
     """Cell graph over the anchors (cells 0..k-1, in order) plus n_random seeded points.
 
     Nodes carry `enu` (the seed point, metres) and `polygon` (the clipped cell outline);
-    edges carry `length` (metres between the two seed points). Raises ValueError when an
+    edges carry `length` (metres between the two seed points) and join cells whose seeds see
+    each other across their shared border. Raises ValueError when an
     anchor is outside the region or two anchors coincide.
     """
     anchors = np.asarray(anchors, dtype=float).reshape(-1, 2)
@@ -52,7 +53,11 @@ def build_cell_graph(region: shapely.Polygon, anchors: np.ndarray, n_random: int
     keep = (ridge_points < n).all(axis=1)
     ridges, ridge_verts = ridge_points[keep], ridge_vertices[keep]
     borders = shapely.intersection(shapely.linestrings(vertices[ridge_verts]), region)
-    shared = shapely.length(borders) > 1e-6
+    # Neighbours only where the straight flight between the two seeds stays in their two
+    # cells: the midpoint lies on their shared border (the Gabriel condition). Otherwise a
+    # drone flying the edge would cross a third cell, perhaps one it was told to avoid.
+    midpoints = shapely.points((seeds[ridges[:, 0]] + seeds[ridges[:, 1]]) / 2)
+    shared = (shapely.length(borders) > 1e-6) & (shapely.distance(midpoints, borders) < 1e-6)
 
     graph = nx.Graph()
     for i, (point, cell) in enumerate(zip(seeds, cells)):
