@@ -1,17 +1,18 @@
 """``ltl-eval``: the paper's benchmark (Table IV) for any parser, on any file in the paper's format.
 
     ltl-eval --landmarks FILE --tsv FILE (--model DIR | --baseline) [--json OUT]
-             [--split {all,train,dev}] [--fallback]
+             [--split {all,train,dev}] [--fallback] [--rows]
     ltl-eval --all DATA_DIR (--model MODELS_DIR | --baseline) [--json OUT] [--split ...]
 
 Each row: parse the utterance, plan the best candidate with ``ltl_planner_node.planner.plan``
 from the cell of the trajectory's first landmark, and score the plan's landmark sequence against
 the trajectory's (``metrics``). A parse or plan failure scores as wrong and is counted, never
-skipped. With ``--fallback`` a row whose best candidate cannot be planned takes the next
-candidate of the n-best that can (the paper's parser picks the top candidate; the default is the
-same). ``--split dev`` scores only the fixed development split of ``data.split_by_trajectory``,
+skipped. By default only the top candidate is planned, as the running system does (the parser
+node publishes its best formula); with ``--fallback`` a row whose best candidate cannot be
+planned takes the next candidate of the n-best that can. ``--split dev`` scores only the fixed development split of ``data.split_by_trajectory``,
 which is how dev numbers are reported without copying data. ``--all`` runs every city folder
-of DATA_DIR and prints the figures in the shape of the paper's Table IV beside the paper's own.
+of DATA_DIR (with ``--model``, the model MODELS_DIR/<city>) and prints the figures in the shape
+of the paper's Table IV beside the paper's own. ``--rows`` adds each row's outcome to the JSON.
 """
 from __future__ import annotations
 
@@ -204,8 +205,8 @@ def evaluate_files(landmarks: Path, tsv: Path, model: Path | None, *, split: str
                               f"--out {model_dir}")
     try:
         parser = load_any_parser(model_dir)
-    except ValueError as exc:
-        raise EvaluationError(str(exc)) from exc
+    except (ValueError, RuntimeError) as exc:  # RuntimeError: weights that do not fit
+        raise EvaluationError(f"cannot load the model {model_dir}: {exc}") from exc
     env = city_environment(landmarks)
     result = evaluate(parser, city, select_split(city.examples, split), env, fallback=fallback,
                       rows=rows)
