@@ -376,6 +376,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="mAh (about 14 A when flying: low battery RTL at 20%%)")
     flight.add_argument("--geofence-radius", type=non_negative, default=d.geofence_radius,
                         help="cylinder radius around home, m; breach -> RTL (0: no fence)")
+    flight.add_argument("--geofence-altitude", type=positive, default=d.geofence_altitude,
+                        help="cylinder height above home, m (with --geofence-radius)")
     flight.add_argument("--gps-delay", type=non_negative, default=d.gps_delay,
                         help="simulated seconds from boot to the first 3D fix")
     flight.add_argument("--disarm-delay", type=non_negative, default=d.disarm_delay,
@@ -401,6 +403,7 @@ def config_from_args(args: argparse.Namespace) -> SitlConfig:
         descent_rate=args.descent_rate, acceleration=args.acceleration,
         acceptance_radius=args.acceptance_radius, rtl_altitude=args.rtl_altitude,
         battery_capacity=args.battery_capacity, geofence_radius=args.geofence_radius,
+        geofence_altitude=args.geofence_altitude,
         gps_delay=args.gps_delay, disarm_delay=args.disarm_delay)
     return SitlConfig(address=args.address, home=args.home, speedup=args.speedup,
                       request_style=args.request_style, sysid=args.sysid,

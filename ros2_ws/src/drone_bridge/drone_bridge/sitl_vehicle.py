@@ -118,6 +118,7 @@ class FlightParams:
     low_battery: float = 20.0  # percent: RTL
     critical_battery: float = 10.0  # percent: LAND
     geofence_radius: float = 0.0  # m around home, 0 = no fence
+    geofence_altitude: float = 100.0  # FENCE_ALT_MAX, m above home (with a fence radius set)
     gps_delay: float = 1.5  # simulated seconds from boot to a 3D fix
     disarm_delay: float = 0.0  # simulated seconds landed and idle before auto-disarm, 0 = never
 
@@ -266,6 +267,10 @@ class Vehicle:
             self.mission_running = False
             if not self.landed:
                 self._run_mission()
+        elif self.landed:  # RTL and LAND stay on the ground; LAND disarms there
+            self._hold_here()
+            if mode == Mode.LAND and self.armed:
+                self.disarm()
         elif mode == Mode.RTL:
             self._legs = self._rtl_legs()
         elif mode == Mode.LAND:
@@ -294,6 +299,7 @@ class Vehicle:
         self._check_mission_startable()
         if first:
             self.current = first
+            self.mission_complete = False
         if self.mode != Mode.AUTO:
             self.set_mode(Mode.AUTO)
         if not self.mission_running:
@@ -368,11 +374,12 @@ class Vehicle:
                 self._failsafe_to(Mode.RTL)
         radius = self.params.geofence_radius
         if radius > 0:
-            outside = math.hypot(self.position[0], self.position[1]) > radius
-            if outside and not self._fence_breached and self.mode not in (Mode.RTL, Mode.LAND):
-                self.say(mavlink.MAV_SEVERITY_CRITICAL, "Fence breached: circle, RTL")
+            breach = "circle" if math.hypot(self.position[0], self.position[1]) > radius else \
+                "altitude" if self.position[2] > self.params.geofence_altitude else None
+            if breach and not self._fence_breached and self.mode not in (Mode.RTL, Mode.LAND):
+                self.say(mavlink.MAV_SEVERITY_CRITICAL, f"Fence breached: {breach}, RTL")
                 self._failsafe_to(Mode.RTL)
-            self._fence_breached = outside
+            self._fence_breached = breach is not None
 
     def _failsafe_to(self, mode: Mode) -> None:
         self.mission_running = False
