@@ -317,6 +317,11 @@ def test_upload_errors_get_the_right_ack_codes(sitl):
     assert acks() == mavlink.MAV_MISSION_UNSUPPORTED_FRAME
     mission = [item(0, mavlink.MAV_CMD_NAV_WAYPOINT), item(1, mavlink.MAV_CMD_NAV_LOITER_TURNS)]
     assert gcs.upload(mission)[0] == mavlink.MAV_MISSION_UNSUPPORTED
+    nan = float("nan")
+    broken = [item(0, mavlink.MAV_CMD_NAV_WAYPOINT), dict(item(1, mavlink.MAV_CMD_NAV_WAYPOINT),
+                                                          x=nan, y=nan, z=10.0)]
+    assert gcs.upload(broken, use_float=True)[0] == mavlink.MAV_MISSION_INVALID_PARAM5_X
+    assert gcs.command(mavlink.MAV_CMD_MISSION_START, nan) == mavlink.MAV_RESULT_DENIED
     gcs.mav.mission_count_send(1, 1, 3, mavlink.MAV_MISSION_TYPE_FENCE)
     assert acks() == mavlink.MAV_MISSION_UNSUPPORTED
     gcs.mav.mission_count_send(1, 1, 51)

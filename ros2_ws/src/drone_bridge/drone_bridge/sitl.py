@@ -17,6 +17,7 @@ os.environ["MAVLINK20"] = "1"  # before pymavlink is imported anywhere in this p
 import argparse  # noqa: E402
 import ipaddress  # noqa: E402
 import logging  # noqa: E402
+import math  # noqa: E402
 import signal  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
@@ -81,6 +82,7 @@ class SitlEndpoint:
         self._items_received = 0
         self._reboots_done = 0
         self._peers: set[tuple[int, int]] = set()
+        self._rejections_reported: dict[str, float] = {}
         self._commands = {
             mavlink.MAV_CMD_COMPONENT_ARM_DISARM: self._cmd_arm_disarm,
             mavlink.MAV_CMD_NAV_TAKEOFF: self._cmd_takeoff,
@@ -112,8 +114,11 @@ class SitlEndpoint:
             self.vehicle.step((now - last) * self.config.speedup)
             last = now
             for msg in self.link.poll():
-                self._dispatch(msg, now)
-            self._report_rejections()
+                try:
+                    self._dispatch(msg, now)
+                except Exception:  # a malformed message must never take the vehicle down
+                    log.exception("error handling %s", msg)
+            self._report_rejections(now)
             self.mission.update(now)
             self._publish_events()
             self.telemetry.send_due(now)
@@ -200,6 +205,10 @@ class SitlEndpoint:
             log.info("%s refused: %s", what, refused.reason)
             self.vehicle.say(mavlink.MAV_SEVERITY_WARNING, refused.reason)
             return refused.result
+        except (ValueError, OverflowError) as error:  # NaN or out-of-range parameters
+            log.info("%s refused: bad parameter (%s)", what, error)
+            self.vehicle.say(mavlink.MAV_SEVERITY_WARNING, f"{what}: bad parameter")
+            return mavlink.MAV_RESULT_DENIED
         return mavlink.MAV_RESULT_ACCEPTED
 
     def _cmd_arm_disarm(self, params: list[float], msg) -> None:
@@ -264,11 +273,13 @@ class SitlEndpoint:
             elif event.kind == "home":
                 self.telemetry.send(mavlink.MAVLINK_MSG_ID_HOME_POSITION)
 
-    def _report_rejections(self) -> None:
-        rejections = self.link.take_rejections()
-        for text in sorted(set(rejections)):
-            log.warning("signing: rejected %s", text)
-            self.vehicle.say(mavlink.MAV_SEVERITY_WARNING, f"Rejected {text}"[:50])
+    def _report_rejections(self, now: float) -> None:
+        """Log and announce signature rejections, each kind at most once a second."""
+        for text in sorted(set(self.link.take_rejections())):
+            if now - self._rejections_reported.get(text, -math.inf) >= 1.0:
+                self._rejections_reported[text] = now
+                log.warning("signing: rejected %s", text)
+                self.vehicle.say(mavlink.MAV_SEVERITY_WARNING, f"Rejected {text}"[:50])
 
 
 # ----- command line -----

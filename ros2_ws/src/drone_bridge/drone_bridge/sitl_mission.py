@@ -9,6 +9,7 @@ supported (other types and MISSION_WRITE_PARTIAL_LIST get MAV_MISSION_UNSUPPORTE
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -19,6 +20,7 @@ from drone_bridge.sitl_vehicle import GLOBAL_FRAMES, MissionItem, Refused, Vehic
 log = logging.getLogger("drone-sitl")
 
 REQUEST_STYLES = ("ardupilot", "px4")
+INVALID_COORDINATE = 2**31 - 1  # beyond any latitude or longitude in degE7
 FLOAT_FRAMES = {mavlink.MAV_FRAME_GLOBAL_INT: mavlink.MAV_FRAME_GLOBAL,
                 mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT}
 
@@ -41,13 +43,16 @@ class Upload:
 def item_from_message(msg: mavlink.MAVLink_message) -> MissionItem:
     """A stored item from MISSION_ITEM_INT, or from the float MISSION_ITEM (degrees to degE7
     in global frames)."""
-    x, y = msg.x, msg.y
-    if msg.get_type() == "MISSION_ITEM":
-        scale = 1e7 if msg.frame in GLOBAL_FRAMES else 1.0
-        x, y = round(x * scale), round(y * scale)
+    scale = 1e7 if msg.get_type() == "MISSION_ITEM" and msg.frame in GLOBAL_FRAMES else 1.0
     return MissionItem(command=msg.command, frame=msg.frame, param1=msg.param1,
                        param2=msg.param2, param3=msg.param3, param4=msg.param4,
-                       x=int(x), y=int(y), z=msg.z, autocontinue=msg.autocontinue)
+                       x=_coordinate(msg.x * scale), y=_coordinate(msg.y * scale), z=msg.z,
+                       autocontinue=msg.autocontinue)
+
+
+def _coordinate(value: float) -> int:
+    """degE7 as an int; a non-finite float becomes a value no check accepts."""
+    return round(value) if math.isfinite(value) else INVALID_COORDINATE
 
 
 class MissionServer:

@@ -95,6 +95,8 @@ def item_problem(item: MissionItem) -> int | None:
     if item.frame not in GLOBAL_FRAMES and not (
             item.frame == mavlink.MAV_FRAME_MISSION and item.command in POSITIONLESS_COMMANDS):
         return mavlink.MAV_MISSION_UNSUPPORTED_FRAME
+    if not math.isfinite(item.z):
+        return mavlink.MAV_MISSION_INVALID_PARAM7
     if item.frame in GLOBAL_FRAMES:
         if abs(item.x) > 90 * 10**7:
             return mavlink.MAV_MISSION_INVALID_PARAM5_X
