@@ -4,9 +4,10 @@
 
 For each loss rate it starts one drone-sitl process (ArduPilot-style requests, loss each way),
 connects once, then times `MissionClient.upload` (MISSION_COUNT to MISSION_ACK ACCEPTED) for
-each mission size. "cold" is the first upload on a new link (no round-trip estimate yet, so
-the first retransmission waits the spec's 1.5 s); the others are "warm". Prints one line per
-(loss, size): median / max seconds and resends. Aims: <= 0.5 s for 100 items clean, <= 3 s at
+each mission size. "cold" uploads 100 items as the first exchange on a new link (no round-trip
+estimate yet, so a lost MISSION_COUNT waits the spec's 1.5 s); "warm" ones follow an earlier
+exchange, as in a flight, where GUIDED precedes the upload. Prints one line per (loss, size,
+kind): median / max seconds and resends. Aims: <= 0.5 s for 100 items clean, <= 3 s at
 20% loss.
 """
 from __future__ import annotations
@@ -40,6 +41,14 @@ def mission_items(n_waypoints: int):
     return build_mission(points, 30.0).items
 
 
+def summary(loss: float, size: int, kind: str, reports: list) -> str:
+    times = [r.seconds for r in reports]
+    resends = [r.retransmissions for r in reports]
+    return (f"loss {loss:4.0%}  {size:4d} items  {kind}  median {statistics.median(times):6.3f} s"
+            f"  max {max(times):6.3f} s  resends median {statistics.median(resends):5.0f}"
+            f"  ({len(times)} runs)")
+
+
 def bench_loss(loss: float, sizes: list[int], runs: int, seed: int) -> list[str]:
     port = free_udp_port()
     sitl = subprocess.Popen([str(SITL), "--address", f"udpin:127.0.0.1:{port}", "--loss",
@@ -47,23 +56,21 @@ def bench_loss(loss: float, sizes: list[int], runs: int, seed: int) -> list[str]
                             stderr=subprocess.DEVNULL)
     lines = []
     try:
-        vehicle = Vehicle(f"udpout:127.0.0.1:{port}")
+        address = f"udpout:127.0.0.1:{port}"
+        cold = []
+        for _ in range(runs):  # a new link each time: the first message waits up to 1.5 s
+            vehicle = Vehicle(address)
+            vehicle.connect(15.0)
+            cold.append(vehicle.mission.upload(mission_items(100 - 3)))
+            vehicle.close()
+        lines.append(summary(loss, 100, "cold", cold))
+        vehicle = Vehicle(address)
         vehicle.connect(15.0)
+        vehicle.mission.upload(mission_items(7))  # times the link, as GUIDED does in a flight
         for size in sizes:
             items = mission_items(size - 3)  # home, take-off and land make up the size
-            times, resends = [], []
-            for run in range(runs):
-                if run == 0 and size == sizes[0]:
-                    report = vehicle.mission.upload(items)
-                    lines.append(f"loss {loss:4.0%}  {size:4d} items  cold  "
-                                 f"{report.seconds:6.3f} s  {report.retransmissions:4d} resends")
-                    continue
-                report = vehicle.mission.upload(items)
-                times.append(report.seconds)
-                resends.append(report.retransmissions)
-            lines.append(f"loss {loss:4.0%}  {size:4d} items  warm  median "
-                         f"{statistics.median(times):6.3f} s  max {max(times):6.3f} s  "
-                         f"resends median {statistics.median(resends):5.0f}  ({len(times)} runs)")
+            lines.append(summary(loss, size, "warm",
+                                 [vehicle.mission.upload(items) for _ in range(runs)]))
         vehicle.close()
     finally:
         sitl.terminate()

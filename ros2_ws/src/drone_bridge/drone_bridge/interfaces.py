@@ -26,8 +26,11 @@ Published (std_msgs/String, JSON objects):
     waypoints     number of NAV_WAYPOINT items
     landmarks_reached [name, ...] landmark waypoints reached, in order
     done          bool: every item flown
-    error         why the mission failed (upload failed: ... MAV_MISSION_..., vehicle refused:
-                  ..., link lost before the start), or null; set only with state "failed"
+    error         why the mission failed ("upload failed: ... MAV_MISSION_...", "vehicle
+                  refused: ...", "start failed: timed out ...", "vehicle disarmed at item k
+                  before the mission finished"), or null; set only with state "failed". (A
+                  plan whose start the link loss interrupted waits in "uploading" and is flown
+                  once the link is back.)
     plan_file     the .plan file the mission was exported to, or null
 
 Subscribed: `/plan/path` (nav_msgs/Path, frame "map"), `/plan/result` (String JSON, keys in

@@ -31,7 +31,7 @@ from drone_bridge import interfaces
 from drone_bridge.mission import (END_ACTIONS, Mission, MissionFormatError, mission_from_path,
                                   save_plan)
 from drone_bridge.mission_protocol import MissionError, Timing
-from drone_bridge.vehicle import LinkLost, Vehicle, VehicleError
+from drone_bridge.vehicle import CommandRefused, LinkLost, Vehicle, VehicleError
 from osm_map_server.environment import Environment, MapError
 from osm_map_server.interfaces import (GRAPH_TOPIC, LATCHED_QOS, MAP_FRAME, PayloadError,
                                        environment_from_json)
@@ -51,7 +51,7 @@ class Job:
 class MissionRunner(threading.Thread):
     """The MAVLink side: keeps the link up, flies the newest submitted job, tracks progress.
 
-    Thread-safe surface: submit(), fail(), snapshot(), link_snapshot(), stop()."""
+    Thread-safe surface: submit(), report(), snapshot(), link_snapshot(), stop()."""
 
     def __init__(self, vehicle: Vehicle, *, connect_timeout: float, attempts: int,
                  speed: float, arm_timeout: float, takeoff_timeout: float,
@@ -80,8 +80,9 @@ class MissionRunner(threading.Thread):
         with self._lock:
             self._pending = job
 
-    def fail(self, mission_id: str, error: str, state: str = "failed") -> None:
-        """Report a plan that cannot be flown (bad path, no map) without touching the vehicle."""
+    def report(self, mission_id: str, state: str, error: str | None = None) -> None:
+        """Report a plan that is not flown (bad path: "failed"; no map yet: "waiting_for_map")
+        without touching the vehicle or a mission in flight."""
         with self._lock:
             if self._job is None or self._state in ("done", "failed", "idle"):
                 self._job = Job(mission_id, Mission([], (0.0, 0.0, 0.0)), None)
@@ -175,7 +176,8 @@ class MissionRunner(threading.Thread):
 
     def _start(self, job: Job) -> None:
         with self._lock:
-            if self._job is not None and self._state in ("uploading", "starting", "flying"):
+            if (self._job not in (None, job)
+                    and self._state in ("uploading", "starting", "flying")):
                 self.replaced.append(self._status(self._job, "replaced", None))
             self._job, self._state, self._error = job, "uploading", None
         self.log(f"mission {job.mission_id}: {len(job.mission.items)} items")
@@ -184,13 +186,15 @@ class MissionRunner(threading.Thread):
                              arm_timeout=self.arm_timeout, takeoff_timeout=self.takeoff_timeout,
                              on_stage=lambda stage: self._set(state=stage))
             self._set(state="flying")
-        except LinkLost as exc:
-            with self._lock:  # fly it once the link is back, unless a newer plan came
-                self._pending = self._pending or job
-                self._state = "uploading"
-                self._link_error = str(exc)
         except (MissionError, VehicleError) as exc:
-            kind = "upload failed" if isinstance(exc, MissionError) else "vehicle refused"
+            if isinstance(exc, LinkLost) or not self.vehicle.link_up:
+                with self._lock:  # fly it once the link is back, unless a newer plan came
+                    self._pending = self._pending or job
+                    self._state = "uploading"
+                    self._link_error = f"link lost while starting {job.mission_id}: {exc}"
+                return
+            kind = ("upload failed" if isinstance(exc, MissionError) else
+                    "vehicle refused" if isinstance(exc, CommandRefused) else "start failed")
             self.log(f"mission {job.mission_id}: {kind}: {exc}")
             self._set(state="failed", error=f"{kind}: {exc}")
 
@@ -336,8 +340,7 @@ class BridgeNode(Node):
         if not ready:
             return
         if self.env is None:
-            self.runner.fail(self._mission_id(ready[-1][1]), "no /map/graph yet",
-                             state="waiting_for_map")
+            self.runner.report(self._mission_id(ready[-1][1]), "waiting_for_map")
             return
         newest = ready[-1]  # it supersedes every path received before it
         self._paths = self._paths[next(i for i, p in enumerate(self._paths) if p is newest) + 1:]
@@ -353,18 +356,19 @@ class BridgeNode(Node):
         return result["id"] if result else f"path-{sec}.{nanosec:09d}"
 
     def _fly(self, msg: PathMsg) -> None:
+        """Build the mission for a path and hand it to the runner (or report why not)."""
         mission_id = self._mission_id(msg)
         result = self._results.get(self._stamp(msg))
         if result and result.get("error"):
-            self.runner.fail(mission_id, f"planner error: {result['error']}")
+            self.runner.report(mission_id, "failed", f"planner error: {result['error']}")
             return
         if msg.header.frame_id not in ("", MAP_FRAME):
-            self.runner.fail(mission_id, f"/plan/path frame is {msg.header.frame_id!r}, "
-                                         f"expected {MAP_FRAME!r}")
+            self.runner.report(mission_id, "failed", f"/plan/path frame is "
+                               f"{msg.header.frame_id!r}, expected {MAP_FRAME!r}")
             return
         points = [(p.pose.position.x, p.pose.position.y) for p in msg.poses]
         if not points:
-            self.runner.fail(mission_id, "/plan/path has no poses")
+            self.runner.report(mission_id, "failed", "/plan/path has no poses")
             return
         home = self.runner.vehicle.telemetry.home
         try:
@@ -374,7 +378,7 @@ class BridgeNode(Node):
                 landmarks=landmark_poses(points, self.env),
                 thin_tolerance=self.get_parameter("thin_tolerance").value, home=home)
         except MissionFormatError as exc:
-            self.runner.fail(mission_id, str(exc))
+            self.runner.report(mission_id, "failed", str(exc))
             return
         plan_file = self.get_parameter("plan_file").value or None
         if plan_file:

@@ -330,9 +330,10 @@ class Vehicle:
 
         On the ground: wait for a position, GUIDED, upload, arm, take off, AUTO. Already
         flying (a plan replacing the running one): GUIDED first so the vehicle holds position
-        while the mission changes, upload, set current item 1, AUTO. (GUIDED before the
-        upload also times the link, so the upload retransmits early from its first message.) Calls on_stage("starting") once the mission is on
-        the vehicle. Returns the transfer reports."""
+        while the mission changes, upload, set current item 1, AUTO. GUIDED before the
+        upload also times the link, so the upload retransmits early from its first message.
+        Calls on_stage("starting") once the mission is on the vehicle. Returns the transfer
+        reports."""
         self.check_link()
         self.track_progress(None)
         flying = self.telemetry.armed and not self.telemetry.on_ground
