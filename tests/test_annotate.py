@@ -48,7 +48,7 @@ def test_template_sets_are_disjoint(annotations) -> None:
 def test_every_utterance_names_exactly_its_landmarks(env, annotations) -> None:
     matcher = LandmarkMatcher(environment_landmarks(env))
     for name, items in annotations.items():
-        assert len(items) >= N * 0.9, f"set {name}: too many trajectories dropped"
+        assert len(items) == N, f"set {name}: trajectories were dropped"
         for a in items:
             wanted = {ltl.proposition(n) for n in a.intent.landmarks()}
             for utterance in a.utterances:
@@ -56,12 +56,15 @@ def test_every_utterance_names_exactly_its_landmarks(env, annotations) -> None:
 
 
 def test_trajectory_satisfies_its_intent_and_the_alternative_does_not(annotations) -> None:
-    for a in annotations["A"] + annotations["B"]:
+    items = annotations["A"] + annotations["B"]
+    assert sum(bool(a.alt_path) for a in items) > len(items) / 2
+    for a in items:
         formula = a.intent.formula()
         assert ltl.accepts(formula, ann.trace(a.path))
-        assert not ltl.accepts(formula, ann.trace(a.alt_path))
-        assert a.alt_path[0] == a.path[0] and a.alt_path[-1] == a.path[-1]
         assert a.intent.waypoints[-1] == a.path[-1]
+        if a.alt_path:  # the alternative, when there is one, is excluded by the words
+            assert not ltl.accepts(formula, ann.trace(a.alt_path))
+            assert a.alt_path[0] == a.path[0] and a.alt_path[-1] == a.path[-1]
 
 
 def test_avoided_landmark_is_off_the_trajectory_and_on_the_alternative(annotations) -> None:
@@ -85,7 +88,8 @@ def test_files_load_with_the_paper_format_reader(env, annotations, tmp_path) -> 
     city = load_city_dir(tmp_path)
     assert city.malformed == 0
     assert len(city.examples) == sum(len(a.utterances) for a in annotations["A"])
-    assert all(ex.alt_trajectory is not None for ex in city.examples)
+    assert sum(ex.alt_trajectory is not None for ex in city.examples) == sum(
+        len(a.utterances) for a in annotations["A"] if a.alt_path)
     payload = json.loads((tmp_path / "landmarks.json").read_text())
     assert payload["env"] == "helsinki"
     assert [lm["id"] for lm in payload["landmarks"]] == list(range(len(env.landmarks)))

@@ -9,9 +9,10 @@ without articles, English or local names, small typos and case changes).
 Two disjoint template sets, ``A`` for training and ``B`` held out, measure how well a parser
 generalises to phrasings it never saw. The output is what ``ltl-train`` and ``ltl-eval`` read:
 landmarks.json, train.tsv and paths.json. No formula is written: the intent's formula is only used
-here to make the alternative path one the instruction excludes, which is the weak signal that
-teaches avoidance (a trajectory that avoids X satisfies the formula with or without "avoid X";
-only a path through X tells them apart).
+here to keep the alternative path (paths.json ``alt_path``) one the instruction excludes, or none.
+That is the weak signal that teaches avoidance: a trajectory that avoids X satisfies the formula
+with or without "avoid X", only a path through X tells them apart, so an avoid clause always
+comes with an alternative through X.
 """
 from __future__ import annotations
 
@@ -91,7 +92,7 @@ TEMPLATES: dict[str, TemplateSet] = {
 }
 
 _COMPASS = ("east", "northeast", "north", "northwest", "west", "southwest", "south", "southeast")
-P_START, P_MIDDLE, P_AVOID, P_REVERSAL = 0.5, 0.5, 0.25, 0.35
+P_START, P_MIDDLE, P_AVOID, P_REVERSAL = 0.5, 0.5, 0.3, 0.35
 P_HEADING, P_ALIAS, P_ARTICLE, P_NAME_CASE, P_LOWER, P_TYPO = 0.35, 0.3, 0.35, 0.1, 0.1, 0.1
 _NEAR_CANDIDATES = 3  # avoid one of the few landmarks nearest the trajectory
 
@@ -125,7 +126,7 @@ class Intent:
 @dataclass(frozen=True)
 class Annotation:
     """One trajectory (landmark names in visiting order), the alternative the instruction
-    excludes, the intent and its utterances."""
+    excludes (empty if none), the intent and its utterances."""
 
     path: tuple[str, ...]
     alt_path: tuple[str, ...]
@@ -141,9 +142,10 @@ def trace(names: Sequence[str]) -> list[set[str]]:
 # --------------------------------------------------------------------------- intents
 
 def choose_intent(rng: random.Random, path: Sequence[str], alt: Sequence[str],
-                  near: Sequence[str]) -> tuple[Intent, tuple[str, ...]] | None:
-    """An intent the path satisfies and the alternative path violates, and that alternative
-    (None when no intent tells them apart, e.g. the alternative is the path itself).
+                  near: Sequence[str]) -> tuple[Intent, tuple[str, ...]]:
+    """An intent the path satisfies, and the alternative path it excludes (empty when it
+    excludes none: then there is no alternative to learn from, as when an annotator's words fit
+    both paths shown).
 
     ``near`` are landmarks off the path, nearest first, for avoid clauses when the alternative
     passes none. Then the alternative becomes the path with a detour through the avoided one.
@@ -157,32 +159,23 @@ def choose_intent(rng: random.Random, path: Sequence[str], alt: Sequence[str],
         if avoid not in alt:
             alt = tuple(path[:-1]) + (avoid, path[-1])
     intent = Intent(start, middle + (path[-1],), avoid)
-    for strengthen in (_name_skipped_visit, _avoid_passed_landmark, _name_every_visit):
-        if not ltl.accepts(intent.formula(), trace(alt)):
-            return intent, tuple(alt)
-        intent = strengthen(intent, path, alt)
-    return (intent, tuple(alt)) if not ltl.accepts(intent.formula(), trace(alt)) else None
+    if excludes(intent, alt):
+        return intent, tuple(alt)
+    intent = _name_skipped_visit(intent, path, alt)
+    return intent, tuple(alt) if excludes(intent, alt) else ()
+
+
+def excludes(intent: Intent, alt: Sequence[str]) -> bool:
+    """Whether the alternative path violates the intent's formula."""
+    return not ltl.accepts(intent.formula(), trace(alt))
 
 
 def _name_skipped_visit(intent: Intent, path: Sequence[str], alt: Sequence[str]) -> Intent:
-    """Also name the first visited landmark that the alternative skips."""
+    """Also name the first visited landmark that the alternative skips (if there is one)."""
     skipped = [n for n in path[1:-1] if n not in alt][:1]
     named = set(intent.waypoints) | set(skipped)
     return Intent(intent.start, tuple(n for n in path[1:-1] if n in named) + (path[-1],),
                   intent.avoid)
-
-
-def _avoid_passed_landmark(intent: Intent, path: Sequence[str], alt: Sequence[str]) -> Intent:
-    """Avoid a landmark the alternative passes and the path does not (if it has none yet)."""
-    off_path = [n for n in alt if n not in path]
-    if intent.avoid is not None or not off_path:
-        return intent
-    return Intent(intent.start, intent.waypoints, off_path[0])
-
-
-def _name_every_visit(intent: Intent, path: Sequence[str], alt: Sequence[str]) -> Intent:
-    """Name every landmark of the path in order."""
-    return Intent(intent.start, tuple(path[1:]), intent.avoid)
 
 
 # --------------------------------------------------------------------------- phrasing
@@ -306,10 +299,7 @@ def annotate(env, n: int, seed: int, templates: str,
         if len(path) < 2:
             continue
         near = _nearest_off_path(path, positions)
-        chosen = choose_intent(rng, path, alt, near)
-        if chosen is None:
-            continue
-        intent, alt = chosen
+        intent, alt = choose_intent(rng, path, alt, near)
         utterances = tuple(phraser.utterance(rng, intent) for _ in range(per_trajectory))
         annotations.append(Annotation(path, alt, intent, utterances))
     return annotations
@@ -346,7 +336,7 @@ def write_dataset(env, annotations: Sequence[Annotation], out: Path) -> None:
         key = f"path_{k}.png"
         path_ids = [ids[n] for n in a.path]
         paths[key] = {"start": path_ids[0], "end": path_ids[-1], "path": path_ids,
-                      "alt_path": [ids[n] for n in a.alt_path]}
+                      "alt_path": [ids[n] for n in a.alt_path]}  # [] = none excluded
         for utterance in a.utterances:
             rows.append("\t".join((env.name, utterance, "|".join(a.path),
                                    "|".join(map(str, path_ids)), key)))
