@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+from ltl_parser_node.baseline import TrainConfig, save, train
 from ltl_parser_node.data import Example, load_city, load_city_dir
 from ltl_parser_node.evaluate import (PAPER_CITIES, PAPER_TABLE_IV, city_environment, evaluate,
                                       format_table_iv)
@@ -131,3 +132,25 @@ def test_ltl_eval_without_a_baseline_for_the_city_says_how_to_train_one(small_ci
     assert "no baseline for city 'atlantis'" in done.stderr and "ltl-baseline" in done.stderr
     usage = run("ltl-eval", "--tsv", str(tsv), "--baseline")
     assert usage.returncode == 2 and "--landmarks" in usage.stderr
+
+
+def test_ltl_eval_all_scores_each_city_folder_and_marks_missing_models(small_city, tmp_path):
+    landmarks, tsv = small_city
+    data, models = tmp_path / "data", tmp_path / "models"
+    for city in ("austin", "atlantis"):
+        (data / city).mkdir(parents=True)
+        (data / city / "landmarks.json").write_text(landmarks.read_text())
+        (data / city / "train.tsv").write_text(tsv.read_text())
+    city = load_city(landmarks, tsv)
+    parser, metrics = train(city, city.examples, [], TrainConfig(epochs=3))
+    save(parser, metrics, models / "austin")
+    out = tmp_path / "all.json"
+    done = run("ltl-eval", "--all", str(data), "--model", str(models), "--split", "dev",
+               "--json", str(out))
+    assert done.returncode == 0, done.stderr
+    table = done.stdout.splitlines()
+    assert any(line.startswith("atlantis") and "not scored" in line for line in table)
+    assert any(line.split()[:2] == ["paper:", "baseline"] for line in table)
+    scores = json.loads(out.read_text())
+    assert scores["cities"]["austin"]["n"] > 0 and "error" not in scores["cities"]["austin"]
+    assert scores["average"]["cities"] == 1 and "error" in scores["cities"]["atlantis"]

@@ -306,7 +306,7 @@ def evaluate_all(data_dir: Path, model_root: Path | None, *, split: str, fallbac
         except EvaluationError as exc:  # one city's missing model must not hide the others
             results[directory.name] = {"city": directory.name, "error": str(exc)}
             continue
-        results[result["city"]] = result
+        results[directory.name] = result
     return results
 
 
