@@ -224,8 +224,8 @@ def random_map(rng: random.Random, n: int) -> nx.Graph:
 
 
 def explicit_optimum(graph: nx.Graph, task: ltl.Formula, start: int) -> float:
-    """Cheapest accepting path by Dijkstra on the whole reachable product, built up front."""
-    hover = has_next(task)
+    """Cheapest accepting path by Dijkstra on the whole reachable product, built up front, with
+    hovering always allowed (the planner hovers only for X: this checks that it need not)."""
     product = nx.DiGraph()
     frontier, seen = [(start, task)], {(start, task)}
     goal = "accept"
@@ -238,7 +238,7 @@ def explicit_optimum(graph: nx.Graph, task: ltl.Formula, start: int) -> float:
         if rest == ltl.FALSE:
             continue
         moves = [(n, graph.edges[cell, n]["length"]) for n in graph[cell]]
-        for nxt, length in moves + ([(cell, 0.0)] if hover else []):
+        for nxt, length in moves + [(cell, 0.0)]:
             product.add_edge((cell, f), (nxt, rest), length=length)
             if (nxt, rest) not in seen:
                 seen.add((nxt, rest))
