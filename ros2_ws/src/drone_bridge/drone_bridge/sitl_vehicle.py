@@ -541,12 +541,12 @@ class Vehicle:
         if item is None or self._legs:
             return
         if item.command in (mavlink.MAV_CMD_NAV_LAND, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH):
-            self._reached(item)
+            self._reached()
             self._finish_mission()
             self.disarm()
             return
         if not self._arrived:
-            self._reached(item)
+            self._reached()
             hold = item.param1 if item.command in (
                 mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_LOITER_TIME) else 0.0
             self._hold_until = self.time + max(0.0, hold)
@@ -558,7 +558,7 @@ class Vehicle:
             else:
                 self._finish_mission()
 
-    def _reached(self, item: MissionItem) -> None:
+    def _reached(self) -> None:
         self._arrived = True
         self.events.append(Event("reached", self.current))
         self.say(mavlink.MAV_SEVERITY_INFO, f"Reached command #{self.current}")
