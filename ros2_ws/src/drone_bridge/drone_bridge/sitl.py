@@ -352,7 +352,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--request-style", choices=REQUEST_STYLES, default="ardupilot",
                    help="request upload items with MISSION_REQUEST (ardupilot) or "
                         "MISSION_REQUEST_INT (px4)")
-    p.add_argument("--sysid", type=_bounded(int, 1, 255, "sysid"), default=1)
+    p.add_argument("--sysid", type=_bounded(int, 1, 255, "sysid"), default=1,
+                   help="MAVLink system id of the vehicle (component id is 1, the autopilot)")
     p.add_argument("--signing-key", type=parse_key, default=None,
                    help="MAVLink 2 signing secret (64 hex digits): sign all sent messages and "
                         "reject unsigned ones")
