@@ -7,8 +7,9 @@ Run by hand: nice -n 10 .venv/bin/python bench/bench_planner.py [--starts 7] [--
 
 Graphs come from osm_map_server's Voronoi builder (landmarks plus seeded random points in a
 square of 40 m cells). "ours" is the p50 of plan() over random start cells once the graph's
-index is built (the node plans many tasks on one map); "first" is the first call on a fresh
-graph, index and landmark distance tables included. The baseline's DFA is compiled once per
+index is built (the node plans many tasks on one map); "first plan()" is the first call on a
+fresh graph, index and landmark distance tables included, and prepare() what the node spends
+on them once when a map arrives. The baseline's DFA is compiled once per
 formula (its time shown apart, not counted in its p50: generous to the baseline).
 """
 from __future__ import annotations
@@ -24,7 +25,7 @@ import networkx as nx
 import numpy as np
 
 from ltl_planner_node import ltl
-from ltl_planner_node.planner import plan
+from ltl_planner_node.planner import plan, prepare
 from osm_map_server.voronoi import build_cell_graph, square_region
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
@@ -103,8 +104,12 @@ def run(sizes: list[int], n_starts: int, seed: int) -> None:
         rng = np.random.default_rng(seed + 1)
         starts = [int(c) for c in rng.choice(np.arange(7, n_cells), size=n_starts, replace=False)]
         _, first_ms = timed(lambda: plan(graph, ordered_visits(4, True), starts[0]))
+        fresh = graph.copy()
+        _, prepare_ms = timed(lambda: prepare(fresh))
         print(f"{n_cells:>6} cells, {graph.number_of_edges()} edges: first plan() on the graph "
-              f"{first_ms:.1f} ms (index and landmark distances built)")
+              f"{first_ms:.1f} ms (index and landmark distances built); prepare() "
+              f"{prepare_ms:.1f} ms")
+        prepare(graph)  # as the node does on a new map
         for k in range(1, len(LANDMARKS) + 1):
             for avoid in (False, True):
                 task = ordered_visits(k, avoid)

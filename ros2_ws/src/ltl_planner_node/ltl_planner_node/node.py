@@ -38,7 +38,7 @@ from .interfaces import (FIX_TOPIC, MISSION_STATUS_TOPIC, PARSE_RESULT_TOPIC, PA
                          RESULT_TOPIC, TASK_TOPIC, ended_mission, error_result, parsed_task,
                          plan_result, result_to_json, superseded)
 from .planner import (DEFAULT_MAX_EXPANSIONS, MAX_FORMULA_SIZE, Plan, PlanningError, as_formula,
-                      formula_size, plan)
+                      formula_size, plan, prepare)
 
 QUEUE_DEPTH = 10
 TICK_S = 0.05
@@ -136,6 +136,11 @@ class Planner(Node):
         try:
             env = environment_from_json(msg.data)
         except MapError as err:
+            self.get_logger().error(f"ignoring a bad {GRAPH_TOPIC}: {err}")
+            return
+        try:
+            prepare(env.graph)
+        except PlanningError as err:
             self.get_logger().error(f"ignoring a bad {GRAPH_TOPIC}: {err}")
             return
         self.env = env

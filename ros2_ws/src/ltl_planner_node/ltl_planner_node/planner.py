@@ -94,6 +94,15 @@ def plan(graph: nx.Graph, formula: Formula | str, start: int, *,
                 cost=cost, formula=task, expansions=product.expansions)
 
 
+def prepare(graph: nx.Graph) -> None:
+    """Build the graph's index and every landmark cell's distance table now (the node does this
+    when a map arrives), so that the first plan on it is as fast as the ones after."""
+    index = MapIndex.of(graph)
+    for cells in index.cells_with.values():
+        for cell in cells:
+            index.distances((cell,))
+
+
 def as_formula(formula: Formula | str) -> Formula:
     """A Formula from a Formula or postfix text; malformed text raises PlanningError."""
     if isinstance(formula, str):
