@@ -54,7 +54,7 @@ class Graph:
         spin_until(self.node, lambda: bool(self.drone) and self.drone[-1]["link"] == state,
                    TIMEOUT, f"/drone/status link {state!r}")
 
-    def send_plan(self, plan_id: str, cells: list[int], sec: int) -> None:
+    def send_plan(self, plan_id: str, cells: list[int], sec: int, frame: str = "map") -> None:
         """/plan/result then /plan/path with the same stamp, as the planner does."""
         spin_until(self.node, lambda: self.path_pub.get_subscription_count() > 0, TIMEOUT,
                    "the bridge subscribed to /plan/path")
@@ -65,7 +65,7 @@ class Graph:
             "cells": cells, "cost": 1.0, "start": cells[0], "stamp": {"sec": sec, "nanosec": 7},
             "error": None, "superseded": False})))
         path = PathMsg()
-        path.header.frame_id = "map"
+        path.header.frame_id = frame
         path.header.stamp.sec, path.header.stamp.nanosec = sec, 7
         for cell in cells:
             pose = PoseStamped()
@@ -127,6 +127,11 @@ def test_bridge_flies_a_plan_and_reports_progress(spawn, ros_node, env, tmp_path
     assert abs(graph.fixes[-1].longitude - goal_lon) < 1e-4
     assert graph.poses[-1].header.frame_id == "map"
     check_keys(graph.drone[-1], interfaces.DRONE_STATUS_KEYS, "/drone/status")
+    # bad input gets an answer, never a crash
+    graph.result_pub.publish(String(data="{not json"))
+    graph.send_plan("odd-frame", route_to(env, goal), sec=101, frame="odom")
+    failed = graph.wait_state("odd-frame", "failed")
+    assert "frame" in failed["error"] and not failed["done"]
     assert bridge.popen.poll() is None, bridge.output()
 
 

@@ -39,7 +39,6 @@ def test_mission_from_path_layout_and_landmark_waypoints() -> None:
     assert all(item.z == 25.0 for item in flown[:-1]) and flown[-1].z == 0.0
     # the collinear (50, 0) stays because it is a landmark; it is item 3
     assert mission.landmarks == {3: "Kresge"}
-    assert mission.source_index == {2: 0, 3: 1, 4: 2, 5: 3}
     assert mission.takeoff_altitude == 25.0
     rtl = m.mission_from_path(points, FRAME, 25.0, "rtl")
     assert rtl.items[-1].command == m.MAV_CMD_NAV_RETURN_TO_LAUNCH

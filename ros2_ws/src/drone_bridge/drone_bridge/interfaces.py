@@ -42,8 +42,9 @@ from __future__ import annotations
 import json
 from typing import Any
 
-from ltl_planner_node.interfaces import PATH_TOPIC, RESULT_KEYS, STAMP_KEYS
-from ltl_planner_node.interfaces import RESULT_TOPIC as PLAN_RESULT_TOPIC
+from ltl_planner_node.interfaces import PATH_TOPIC  # noqa: F401 (the bridge's input topics)
+from ltl_planner_node.interfaces import RESULT_KEYS, STAMP_KEYS
+from ltl_planner_node.interfaces import RESULT_TOPIC as PLAN_RESULT_TOPIC  # noqa: F401
 from osm_map_server.interfaces import check_keys
 
 FIX_TOPIC = "/drone/fix"
@@ -75,6 +76,8 @@ def status_json(payload: dict[str, Any], keys: dict[str, Any], what: str) -> str
 
 
 def drone_status_json(payload: dict[str, Any]) -> str:
+    if payload.get("link") not in LINK_STATES:
+        raise ValueError(f"/drone/status: unknown link state {payload.get('link')!r}")
     return status_json(payload, DRONE_STATUS_KEYS, "/drone/status")
 
 

@@ -26,7 +26,6 @@ MAV_FRAME_GLOBAL_INT = 5
 MAV_FRAME_GLOBAL_RELATIVE_ALT_INT = 6
 MAV_FRAME_GLOBAL_TERRAIN_ALT = 10
 MAV_FRAME_GLOBAL_TERRAIN_ALT_INT = 11
-MAV_FRAME_MISSION = 2
 
 END_ACTIONS = {"land": MAV_CMD_NAV_LAND, "rtl": MAV_CMD_NAV_RETURN_TO_LAUNCH}
 NAV_COMMANDS = {MAV_CMD_NAV_WAYPOINT: "WAYPOINT", MAV_CMD_NAV_TAKEOFF: "TAKEOFF",
@@ -97,11 +96,10 @@ def to_deg_e7(degrees: float) -> int:
 
 @dataclass
 class Mission:
-    """Items as uploaded, plus which input waypoint each NAV_WAYPOINT item came from."""
+    """Items as uploaded, plus the landmark each landmark waypoint stands for."""
 
     items: list[MissionItem]
     home: tuple[float, float, float]  # lat, lon, alt (AMSL metres; 0 when unknown)
-    source_index: dict[int, int] = field(default_factory=dict)  # item seq -> input point index
     landmarks: dict[int, str] = field(default_factory=dict)  # item seq -> landmark name
 
     @property
@@ -153,12 +151,10 @@ def _distance_to_segment(p: tuple[float, float], a: tuple[float, float],
 
 def build_mission(waypoints: Sequence[tuple[float, float]], altitude: float,
                   end_action: str = "land", home: tuple[float, float, float] | None = None,
-                  landmarks: dict[int, str] | None = None,
-                  source_index: Sequence[int] | None = None) -> Mission:
+                  landmarks: dict[int, str] | None = None) -> Mission:
     """Mission items for lat/lon waypoints flown at `altitude` metres above home.
 
-    `landmarks` maps waypoint index -> landmark name (kept on the matching item seq);
-    `source_index[i]` is where waypoint i came from in the caller's list (default: i)."""
+    `landmarks` maps waypoint index -> landmark name (kept on the matching item seq)."""
     if not waypoints:
         raise MissionFormatError("a mission needs at least one waypoint")
     if not 0 < altitude <= 10_000:
@@ -186,9 +182,7 @@ def build_mission(waypoints: Sequence[tuple[float, float]], altitude: float,
     else:
         items.append(MissionItem(len(items), MAV_CMD_NAV_RETURN_TO_LAUNCH,
                                  MAV_FRAME_GLOBAL_RELATIVE_ALT_INT))
-    index = list(source_index) if source_index is not None else list(range(len(waypoints)))
     return Mission(items=items, home=home,
-                   source_index={first_wp + i: index[i] for i in range(len(waypoints))},
                    landmarks={first_wp + i: name for i, name in (landmarks or {}).items()})
 
 
@@ -203,8 +197,7 @@ def mission_from_path(points_enu: Sequence[tuple[float, float]], frame: LocalFra
     waypoints = [frame.to_geodetic(*points_enu[i])[:2] for i in kept]
     return build_mission(waypoints, altitude, end_action, home=home,
                          landmarks={n: landmarks[i] for n, i in enumerate(kept)
-                                    if i in landmarks},
-                         source_index=kept)
+                                    if i in landmarks})
 
 
 def waypoints_from_json(text: str) -> list[tuple[float, float]]:

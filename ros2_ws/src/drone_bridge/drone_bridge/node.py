@@ -72,7 +72,7 @@ class MissionRunner(threading.Thread):
         self._link = "connecting"
         self._link_error: str | None = None
         self._stopping = threading.Event()
-        self.replaced: collections.deque[dict] = collections.deque(maxlen=10)
+        self._one_off: collections.deque[dict] = collections.deque(maxlen=20)
 
     # ---- called from the ROS thread ----
     def submit(self, job: Job) -> None:
@@ -82,11 +82,20 @@ class MissionRunner(threading.Thread):
 
     def report(self, mission_id: str, state: str, error: str | None = None) -> None:
         """Report a plan that is not flown (bad path: "failed"; no map yet: "waiting_for_map")
-        without touching the vehicle or a mission in flight."""
+        without touching the vehicle; while a mission is active it stays the current status
+        and this one is published once on its own."""
+        job = Job(mission_id, Mission([], (0.0, 0.0, 0.0)), None)
         with self._lock:
             if self._job is None or self._state in ("done", "failed", "idle"):
-                self._job = Job(mission_id, Mission([], (0.0, 0.0, 0.0)), None)
-                self._state, self._error = state, error
+                self._job, self._state, self._error = job, state, error
+            elif self._job.mission_id != mission_id:
+                self._one_off.append(self._status(job, state, error))
+
+    def drain_one_off(self) -> list[dict]:
+        """Statuses to publish once: replaced missions, plans refused while another flies."""
+        with self._lock:
+            items, self._one_off = list(self._one_off), collections.deque(maxlen=20)
+        return items
 
     def stop(self) -> None:
         self._stopping.set()
@@ -157,28 +166,24 @@ class MissionRunner(threading.Thread):
                 self.log(f"mission {self._job.mission_id}: {self._error}")
 
     def _reconnect(self) -> None:
+        """(Re)open the link: "connecting" until the first heartbeat ever, "lost" after."""
         vehicle = self.vehicle
-        was = "lost" if vehicle.conn is not None else self.link_snapshot()[0]
-        if was == "connected":
-            was = "lost"
-        self._set(link=was, link_error=(f"no heartbeat for {vehicle.heartbeat_timeout:g} s"
-                                        if was == "lost" else self._link_error))
+        state = "lost" if vehicle.connections else "connecting"
+        if self.link_snapshot()[0] == "connected":
+            self.log("link lost; reconnecting")
+            self._set(link=state, link_error=f"no heartbeat for {vehicle.heartbeat_timeout:g} s")
         try:
-            if vehicle.conn is None:
-                vehicle.connect(self.connect_timeout)
-            else:
-                self.log("link lost; reconnecting")
-                vehicle.reconnect(self.connect_timeout)
+            vehicle.connect(self.connect_timeout)
             self._set(link="connected", link_error=None)
         except LinkLost as exc:
             vehicle.close()
-            self._set(link="lost" if was == "lost" else "connecting", link_error=str(exc))
+            self._set(link=state, link_error=str(exc))
 
     def _start(self, job: Job) -> None:
         with self._lock:
             if (self._job not in (None, job)
                     and self._state in ("uploading", "starting", "flying")):
-                self.replaced.append(self._status(self._job, "replaced", None))
+                self._one_off.append(self._status(self._job, "replaced", None))
             self._job, self._state, self._error = job, "uploading", None
         self.log(f"mission {job.mission_id}: {len(job.mission.items)} items")
         try:
@@ -393,9 +398,8 @@ class BridgeNode(Node):
 
     # ---- outputs ----
     def _publish_mission_status(self) -> None:
-        while self.runner.replaced:
-            self.mission_pub.publish(String(data=interfaces.mission_status_json(
-                self.runner.replaced.popleft())))
+        for status in self.runner.drain_one_off():
+            self.mission_pub.publish(String(data=interfaces.mission_status_json(status)))
         text = interfaces.mission_status_json(self.runner.snapshot())
         now = time.monotonic()
         if text != self._last_status or now - self._last_status_time >= 1.0:
@@ -410,7 +414,7 @@ class BridgeNode(Node):
             "link": link, "address": vehicle.address, "system_id": vehicle.target_system,
             "mode": t.mode, "armed": t.armed, "lat": t.lat, "lon": t.lon, "alt": t.alt_rel,
             "fix_type": t.fix_type, "battery": t.battery_remaining, "on_ground": t.on_ground,
-            "reconnects": vehicle.reconnects, "error": error})))
+            "reconnects": max(0, vehicle.connections - 1), "error": error})))
         if not t.has_position:
             return
         stamp = self.get_clock().now().to_msg()

@@ -60,15 +60,12 @@ class Telemetry:
     lon: float | None = None
     alt_amsl: float | None = None
     alt_rel: float | None = None
-    velocity: tuple[float, float, float] = (0.0, 0.0, 0.0)  # north, east, down m/s
     heading: float | None = None
     fix_type: int = 0
-    satellites: int = 0
     mode: str = "UNKNOWN"
     armed: bool = False
     landed_state: int | None = None
     battery_remaining: int | None = None
-    battery_voltage: float | None = None
     home: tuple[float, float, float] | None = None
     mission_current: int | None = None
     reached: list[int] = field(default_factory=list)
@@ -104,7 +101,7 @@ class Vehicle:
         self.target_system = 0
         self.target_component = 0
         self.telemetry = Telemetry()
-        self.reconnects = 0
+        self.connections = 0  # links established so far (reconnects = connections - 1)
         self._last_gcs_heartbeat = 0.0
         self._progress_last_seq: int | None = None  # set while a mission is being flown
         self.mission = None  # MissionClient once connected
@@ -117,7 +114,8 @@ class Vehicle:
                 < self.heartbeat_timeout)
 
     def connect(self, timeout: float) -> None:
-        """Open the connection and wait for an autopilot's heartbeat; LinkLost after timeout."""
+        """Open (or reopen, after a heartbeat timeout: the vehicle may have rebooted) the
+        connection and wait for an autopilot's heartbeat; LinkLost after `timeout`."""
         self.close()
         try:
             self.conn = mavutil.mavlink_connection(self.address, source_system=GCS_SYSTEM_ID,
@@ -141,14 +139,10 @@ class Vehicle:
                                              self.target_component, self.timing, self.log,
                                              self.rtt)
                 self._request_streams()
+                self.connections += 1
                 self.log(f"connected to system {self.target_system} on {self.address}")
                 return
         raise LinkLost(f"no heartbeat from an autopilot on {self.address} within {timeout:g} s")
-
-    def reconnect(self, timeout: float) -> None:
-        """Reopen the link after a heartbeat timeout (the vehicle may have rebooted)."""
-        self.reconnects += 1
-        self.connect(timeout)
 
     def close(self) -> None:
         if self.conn is not None:
@@ -200,15 +194,13 @@ class Vehicle:
         elif kind == "GLOBAL_POSITION_INT":
             t.lat, t.lon = msg.lat / 1e7, msg.lon / 1e7
             t.alt_amsl, t.alt_rel = msg.alt / 1e3, msg.relative_alt / 1e3
-            t.velocity = (msg.vx / 100, msg.vy / 100, msg.vz / 100)
             t.heading = None if msg.hdg == 65535 else msg.hdg / 100
         elif kind == "GPS_RAW_INT":
-            t.fix_type, t.satellites = msg.fix_type, msg.satellites_visible
+            t.fix_type = msg.fix_type
         elif kind == "EXTENDED_SYS_STATE":
             t.landed_state = msg.landed_state
         elif kind == "SYS_STATUS":
             t.battery_remaining = msg.battery_remaining
-            t.battery_voltage = msg.voltage_battery / 1e3
         elif kind == "HOME_POSITION":
             t.home = (msg.latitude / 1e7, msg.longitude / 1e7, msg.altitude / 1e3)
         elif kind == "STATUSTEXT":
