@@ -42,7 +42,7 @@ from .planner import (DEFAULT_MAX_EXPANSIONS, MAX_FORMULA_SIZE, Plan, PlanningEr
 
 QUEUE_DEPTH = 10
 TICK_S = 0.05
-PARSE_RESULT_MEMORY_S = 60.0  # a parser result whose task never came is forgotten after this
+PARSE_RESULT_MEMORY_S = 5.0  # a parser result whose task never came (lost) is then forgotten
 
 
 @dataclass
