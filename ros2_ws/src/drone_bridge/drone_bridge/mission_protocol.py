@@ -31,6 +31,10 @@ from drone_bridge.mission import MissionItem  # noqa: E402
 
 mavlink = mavutil.mavlink
 MISSION_TYPE_MISSION = mavlink.MAV_MISSION_TYPE_MISSION
+# What ArduPilot answers to items that arrive after an upload ended (late duplicates of a
+# lossy transfer): not about the exchange in progress, so never fatal to it.
+_STRAY_ITEM_ACKS = {mavlink.MAV_MISSION_ACCEPTED, mavlink.MAV_MISSION_ERROR,
+                    mavlink.MAV_MISSION_INVALID_SEQUENCE}
 _RETRYABLE_RESULTS = {mavlink.MAV_MISSION_ERROR, mavlink.MAV_MISSION_INVALID_SEQUENCE,
                       mavlink.MAV_MISSION_OPERATION_CANCELLED, mavlink.MAV_MISSION_DENIED}
 
@@ -158,15 +162,19 @@ class MissionClient:
 
     def _exchange(self, send: Callable[[], None], types: Sequence[str], base_timeout: float,
                   accept: Callable[[object], bool], report: TransferReport, what: str):
-        """Send, then wait for an accepted reply; resend on silence within the budget."""
+        """Send, then wait for an accepted reply; resend on silence within the budget. An error
+        MISSION_ACK instead (ArduPilot: DENIED while an upload is in progress) fails by name."""
         budget_end = time.monotonic() + (self.timing.retries + 1) * base_timeout
         resent = False
         while True:
             sent_at = time.monotonic()
             send()
             wait_end = min(budget_end, sent_at + self._retransmit_after(base_timeout))
-            while (msg := self._recv(types, wait_end)) is not None:
-                if accept(msg):
+            while (msg := self._recv((*types, "MISSION_ACK"), wait_end)) is not None:
+                if msg.get_type() == "MISSION_ACK" and "MISSION_ACK" not in types:
+                    if msg.type not in _STRAY_ITEM_ACKS:
+                        raise MissionRejected(msg.type, what)
+                elif accept(msg):
                     if not resent:  # Karn: only unambiguous round trips count
                         self._rtt.sample(time.monotonic() - sent_at)
                     return msg
