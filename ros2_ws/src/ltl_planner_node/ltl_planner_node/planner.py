@@ -151,8 +151,14 @@ class MapIndex:
         self.position = {c: i for i, c in enumerate(self.cells)}
         self.labels = {c: frozenset(graph.nodes[c].get("props") or NO_PROPS) for c in self.cells}
         self.landmark = {c: graph.nodes[c].get("landmark") for c in self.cells}
-        self.moves = {c: tuple(sorted((n, _length(c, n, e)) for n, e in graph.adj[c].items()))
-                      for c in self.cells}
+        self._edges = [(u, v, _length(u, v, length))
+                       for u, v, length in graph.edges(data="length")]
+        moves: dict[int, list[tuple[int, float]]] = {c: [] for c in self.cells}
+        for u, v, length in self._edges:
+            moves[u].append((v, length))
+            if v != u:
+                moves[v].append((u, length))
+        self.moves = {c: tuple(sorted(m)) for c, m in moves.items()}
         cells_with: dict[str, list[int]] = {}
         for c in self.cells:
             for p in self.labels[c]:
@@ -184,18 +190,16 @@ class MapIndex:
         return self.distances(sources)[self.position[cell]]
 
     def _adjacency_matrix(self) -> csr_matrix:
-        rows, cols, lengths = [], [], []
-        for c, moves in self.moves.items():
-            for n, length in moves:
-                rows.append(self.position[c])
-                cols.append(self.position[n])
-                lengths.append(length)
+        """Each edge once: Dijkstra runs undirected."""
+        position = self.position
+        rows = [position[u] for u, _, _ in self._edges]
+        cols = [position[v] for _, v, _ in self._edges]
+        lengths = [length for _, _, length in self._edges]
         size = len(self.cells)
         return csr_matrix((lengths, (rows, cols)), shape=(size, size))
 
 
-def _length(u: int, v: int, edge: dict) -> float:
-    length = edge.get("length")
+def _length(u: int, v: int, length: object) -> float:
     if not isinstance(length, (int, float)) or not 0.0 <= length < math.inf:
         raise PlanningError(f"edge {u}-{v} has no valid 'length' (metres), got {length!r}")
     return float(length)
