@@ -316,7 +316,7 @@ class SemanticParser:
                     next_alive.append((score, self.advance(prefixes[row], tok, inp)))
             alive = next_alive
             finished.sort(key=lambda f: -f[0])
-            if not alive or (len(finished) >= beam and epsilon == 0.0
+            if not alive or (len(finished) >= beam
                              and finished[beam - 1][0] >= max(s for s, _ in alive)):
                 break
         return [Candidate(" ".join(self.vocab.outputs[t] for t in toks), score)
@@ -379,10 +379,11 @@ def _select(scores: np.ndarray, k: int, epsilon: float,
     best = iter(order)
     for _ in range(k):
         if rng.random() < epsilon:
-            pool = [i for i in valid if i not in taken]
-            pick = int(pool[rng.integers(len(pool))])
+            pick = int(valid[rng.integers(len(valid))])
+            while pick in taken:  # len(valid) > k, so a free one exists
+                pick = int(valid[rng.integers(len(valid))])
         else:
-            pick = next(i for i in best if i not in taken)
+            pick = next(int(i) for i in best if i not in taken)
         chosen.append(pick)
         taken.add(pick)
     return chosen

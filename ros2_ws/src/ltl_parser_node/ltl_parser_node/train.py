@@ -41,11 +41,15 @@ from ltl_planner_node import ltl
 from ltl_planner_node.planner import PlanningError, plan
 from ltl_parser_node.data import DEV_FRACTION, DEV_SEED, CityData, Example, load_city, \
     split_by_trajectory
-from ltl_parser_node.metrics import edit_distance, score_row, summarize
+from ltl_parser_node.evaluate import evaluate
+from ltl_parser_node.metrics import edit_distance
 from ltl_parser_node.model import EncodedInput, ModelConfig, SemanticParser, Vocabulary
 from osm_map_server.environment import Environment, load_environment
 
 SIGNALS = ("trace", "alt", "prefix", "planner", "mention", "proposals")
+DEFAULT_SIGNALS = ("trace", "prefix", "planner", "mention", "proposals")
+"""All but alt: most alternative paths only add a detour landmark, so excluding them rejects
+every plain ordered-visit formula, and instructions rarely say what to avoid (see the report)."""
 MAX_PERMUTED = 4
 CHECKPOINT_FILE, METRICS_FILE = "checkpoint.pt", "metrics.json"
 PLAN_EXPANSIONS = 20_000
@@ -55,17 +59,16 @@ PLAN_EXPANSIONS = 20_000
 class TrainConfig:
     """Training settings; the optimiser ones are the paper's (Adam, lr 0.001, mini-batch 8)."""
 
-    epochs: int = 10
+    epochs: int = 6
     batch_size: int = 8
     lr: float = 1e-3
     beam: int = 20
     epsilon: float = 0.1
     beta: float = 1.0
     memory: bool = True
-    signals: tuple[str, ...] = SIGNALS
+    signals: tuple[str, ...] = DEFAULT_SIGNALS
     seed: int = 0
     max_minutes: float = 9.0
-    dev_beam: int = 20
 
 
 @dataclass
@@ -169,18 +172,6 @@ def proposals(mentioned: Sequence[str], max_tokens: int) -> list[str]:
     return [p for p in out if len(p.split()) <= max_tokens]
 
 
-def dev_metrics(parser: SemanticParser, task: CityTask, examples: Sequence[Example],
-                rewarder: Rewarder, beam: int) -> dict:
-    """Goal accuracy, edit distance etc. of the best parse's plan from each trajectory start."""
-    rows = []
-    for ex in examples:
-        candidates = parser.parse(ex.utterance, beam=beam)
-        planned = (rewarder.planned_landmarks(task.start_cell(ex), candidates[0].postfix)
-                   if candidates else None)
-        rows.append(score_row(planned, task.data.landmark_names(ex.trajectory)))
-    return summarize(rows)
-
-
 def seed_everything(seed: int) -> None:
     random.seed(seed)
     np.random.seed(seed)
@@ -274,7 +265,7 @@ class Trainer:
         while self.epoch < self.config.epochs and time.monotonic() < deadline:
             stats = self.run_epoch(deadline)
             self.epoch += 1
-            dev = dev_metrics(self.parser, self.task, self.dev, self.rewarder, self.config.dev_beam)
+            dev = evaluate(self.parser, self.task.data, self.dev, self.task.env)
             stats.update(epoch=self.epoch, dev_goal_accuracy=dev["goal_accuracy"],
                          dev_edit_distance=dev["edit_distance"],
                          minutes=(time.monotonic() - started) / 60.0)
@@ -346,7 +337,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=TrainConfig.seed)
     ap.add_argument("--epochs", type=int, default=TrainConfig.epochs)
     ap.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
-    ap.add_argument("--signals", default=",".join(SIGNALS),
+    ap.add_argument("--signals", default=",".join(DEFAULT_SIGNALS),
                     help=f"comma-separated weak signals (of {', '.join(SIGNALS)})")
     ap.add_argument("--beta", type=float, default=TrainConfig.beta,
                     help="1 = maximum marginal likelihood, 0 = uniform meritocratic")

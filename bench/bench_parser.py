@@ -1,0 +1,52 @@
+"""Parse latency of a trained seq2seq parser on one CPU core (run by hand, prints figures).
+
+    .venv/bin/python bench/bench_parser.py [--model models/cambridge] [--city-dir DIR] [--beam 20]
+
+Times `SemanticParser.parse` on the city's dev-split instructions (unseen in training), after a
+short warm-up, and prints p50 / p90 / p99 / mean milliseconds per instruction.
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from pathlib import Path
+
+import torch
+
+from ltl_parser_node.data import DEV_FRACTION, DEV_SEED, load_city_dir, split_by_trajectory
+from ltl_parser_node.model import SemanticParser
+
+ROOT = Path(__file__).resolve().parents[1]
+DATA = ROOT.parent / "shared" / "data" / "rss2020-osm"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--model", type=Path, default=ROOT / "models" / "cambridge")
+    ap.add_argument("--city-dir", type=Path, default=None,
+                    help="city data folder (default: ../shared/data/rss2020-osm/<model name>)")
+    ap.add_argument("--beam", type=int, default=20)
+    ap.add_argument("--limit", type=int, default=300, help="instructions to time")
+    args = ap.parse_args()
+    torch.set_num_threads(1)
+    parser = SemanticParser.load(args.model)
+    city = load_city_dir(args.city_dir or DATA / args.model.name)
+    _, dev = split_by_trajectory(city.examples, DEV_FRACTION, DEV_SEED)
+    texts = [ex.utterance for ex in dev][:args.limit]
+    for text in texts[:20]:
+        parser.parse(text, beam=args.beam)
+    times = []
+    for text in texts:
+        start = time.perf_counter()
+        parser.parse(text, beam=args.beam)
+        times.append((time.perf_counter() - start) * 1000.0)
+    times.sort()
+    pick = lambda q: times[min(len(times) - 1, int(q * len(times)))]
+    print(f"{args.model}: {len(times)} dev instructions, beam {args.beam}, 1 thread")
+    print(f"parse latency ms: p50 {statistics.median(times):.2f}  p90 {pick(0.9):.2f}  "
+          f"p99 {pick(0.99):.2f}  mean {statistics.fmean(times):.2f}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,100 @@
+"""The seq2seq parser: every decoded formula is well formed, files round-trip exactly."""
+import json
+import random
+
+import pytest
+import torch
+
+from ltl_planner_node import ltl
+from ltl_parser_node.model import ModelConfig, SemanticParser, Vocabulary
+
+LANDMARKS = {"at_jackson_building": ["Jackson Building"], "at_edgerton_house": ["Edgerton House"],
+             "at_clark_building": ["Clark Building"], "at_mit_museum": ["MIT Museum"],
+             "at_bytes": ["Bytes"]}
+FILLER = "go to then from the start at and before after avoid never left right head walk".split()
+NAMES = [n for names in LANDMARKS.values() for n in names]
+
+
+def random_instruction(rng: random.Random) -> str:
+    parts = [rng.choice(FILLER + NAMES + ["Edgertn Hous", "xyzzy", "42", "!!"])
+             for _ in range(rng.randint(0, 25))]
+    return " ".join(parts)
+
+
+def random_parser(seed: int, **config) -> SemanticParser:
+    torch.manual_seed(seed)
+    vocab = Vocabulary.build([" ".join(FILLER + NAMES)], LANDMARKS)
+    parser = SemanticParser(vocab, ModelConfig(**config))
+    with torch.no_grad():  # random weights well away from the initialisation
+        for p in parser.network.parameters():
+            p.normal_(0.0, 1.5)
+    return parser
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_every_candidate_is_a_well_formed_formula_within_the_budget(seed):
+    rng = random.Random(seed)
+    budget = rng.choice([1, 3, 7, 12, 24])
+    parser = random_parser(seed, max_tokens=budget)
+    for _ in range(8):
+        text = random_instruction(rng)
+        candidates = parser.parse(text, beam=rng.choice([1, 5, 20]))
+        assert candidates, text
+        for c in candidates:
+            tokens = c.postfix.split()
+            assert 1 <= len(tokens) <= budget
+            ltl.parse_postfix(tokens)  # raises on a malformed formula
+            assert all(t in parser.vocab.outputs for t in tokens)
+        scores = [c.score for c in candidates]
+        assert scores == sorted(scores, reverse=True)
+        assert len({c.postfix for c in candidates}) == len(candidates)
+
+
+def test_randomised_beam_search_is_also_well_formed():
+    import numpy as np
+    parser = random_parser(7)
+    rng = np.random.default_rng(0)
+    inp = parser.encode_input("from Bytes go to the MIT Museum, avoid Clark Building")
+    with torch.no_grad():
+        for _ in range(5):
+            for c in parser.beam_search(inp, beam=10, epsilon=0.5, rng=rng):
+                ltl.parse_postfix(c.postfix)
+
+
+def test_beam_scores_are_the_sequence_log_probabilities():
+    parser = random_parser(3)
+    text = "Start at Jackson Building and go to Edgerton House"
+    candidates = parser.parse(text, beam=5)
+    inp = parser.encode_input(text)
+    with torch.no_grad():
+        lp = parser.sequence_log_probs(inp, [parser.token_ids(c.postfix) for c in candidates])
+    assert lp.tolist() == pytest.approx([c.score for c in candidates], abs=1e-4)
+
+
+def test_save_and_load_give_identical_parses(tmp_path):
+    parser = random_parser(11)
+    parser.save(tmp_path)
+    config = json.loads((tmp_path / "config.json").read_text())
+    assert config["kind"] == "seq2seq"
+    assert {p.name for p in tmp_path.iterdir()} == {"model.safetensors", "config.json",
+                                                    "vocab.json"}
+    loaded = SemanticParser.load(tmp_path)
+    rng = random.Random(5)
+    for _ in range(10):
+        text = random_instruction(rng)
+        assert loaded.parse(text) == parser.parse(text)
+
+
+def test_loading_a_directory_that_is_not_a_seq2seq_model_is_a_clear_error(tmp_path):
+    with pytest.raises(ValueError, match="cannot load"):
+        SemanticParser.load(tmp_path)
+    random_parser(0).save(tmp_path)
+    (tmp_path / "config.json").write_text(json.dumps({"kind": "baseline"}))
+    with pytest.raises(ValueError, match="not 'seq2seq'"):
+        SemanticParser.load(tmp_path)
+
+
+def test_an_instruction_without_words_still_gets_a_formula():
+    parser = random_parser(2)
+    for text in ("", "   ", "?!"):
+        ltl.parse_postfix(parser.parse(text)[0].postfix)

@@ -1,0 +1,56 @@
+"""Landmark-name reading: case, articles, typos, merged words and partial names."""
+from ltl_parser_node.text import LANDMARK_TOKEN, LandmarkMatcher, encode_text, osa_distance, words
+
+NAMES = {
+    "at_harvard": ["Harvard"],
+    "at_harvard_square": ["Harvard Square"],
+    "at_harvard_bookstore": ["Harvard Bookstore"],
+    "at_jackson_building": ["Jackson Building"],
+    "at_edgerton_house": ["Edgerton House"],
+    "at_toscanini_s": ["Toscanini's"],
+    "at_war_memorial": ["War Memorial"],
+    "at_slavery_memorial": ["Slavery Memorial"],
+}
+MATCHER = LandmarkMatcher(NAMES)
+
+
+def mentioned(text: str) -> list[str]:
+    return encode_text(text, MATCHER).mentioned
+
+
+def test_words_are_lower_case_ascii_without_apostrophes():
+    assert words("Café Toscanini's, Busch-Reisinger!") == ["cafe", "toscaninis", "busch",
+                                                           "reisinger"]
+
+
+def test_exact_names_in_any_case_and_the_longest_name_wins():
+    assert mentioned("from HARVARD SQUARE go to harvard") == ["at_harvard_square", "at_harvard"]
+
+
+def test_typos_transpositions_and_merged_or_split_words_are_read():
+    assert mentioned("start at Jackson Bulding, then Edgerton Huose") == [
+        "at_jackson_building", "at_edgerton_house"]
+    assert mentioned("go to the Harvard Book Store") == ["at_harvard_bookstore"]
+    assert mentioned("stop at Toscaninis") == ["at_toscanini_s"]
+
+
+def test_a_distinctive_part_of_a_name_is_read_but_a_shared_one_is_not():
+    assert mentioned("walk to the Jackson and then to Edgerton") == [
+        "at_jackson_building", "at_edgerton_house"]
+    assert mentioned("fly to the memorial") == []
+
+
+def test_ordinary_words_are_not_taken_for_names():
+    assert mentioned("go left then straight up the road past the house") == []
+
+
+def test_mentions_become_one_placeholder_each():
+    enc = encode_text("From Harvard Square go to the Edgerton house.", MATCHER)
+    assert enc.tokens == ("from", LANDMARK_TOKEN, "go", "to", "the", LANDMARK_TOKEN)
+    assert enc.landmarks[1] == "at_harvard_square" and enc.landmarks[5] == "at_edgerton_house"
+    assert enc.inexact == (False,) * 6
+
+
+def test_osa_distance_counts_a_transposition_as_one_edit():
+    assert osa_distance("house", "huose") == 1
+    assert osa_distance("kitten", "sitting") == 3
