@@ -104,7 +104,7 @@ class Vehicle:
         self.connections = 0  # links established so far (reconnects = connections - 1)
         self._last_gcs_heartbeat = 0.0
         self._progress_last_seq: int | None = None  # set while a mission is being flown
-        self.mission = None  # MissionClient once connected
+        self.mission: MissionClient | None = None  # once connected
         self.rtt = RttEstimator()  # of this link, shared by commands and mission transfers
 
     # ---- connection ----
