@@ -89,10 +89,11 @@ def start_sitl(spawn, env, port: int, *flags: str):
                  *flags, name="drone-sitl")
 
 
-def start(spawn, env, *sitl_flags: str, **params):
-    """drone-sitl and the bridge pointed at it: (bridge, sitl, port)."""
+def start(spawn, env, *sitl_flags: str, with_sitl: bool = True, **params):
+    """drone-sitl (unless with_sitl is False) and the bridge pointed at it: (bridge, sitl,
+    port)."""
     port = free_udp_port()
-    sitl = start_sitl(spawn, env, port, *sitl_flags)
+    sitl = start_sitl(spawn, env, port, *sitl_flags) if with_sitl else None
     args = {"mavlink_address": f"udpout:127.0.0.1:{port}", "altitude": 10.0,
             "connect_timeout": 5.0, "heartbeat_timeout": 1.5, **params}
     argv = [BRIDGE, "--ros-args"]
@@ -160,3 +161,15 @@ def test_new_plan_replaces_the_running_one_and_the_link_comes_back(spawn, ros_no
     graph.send_plan("third", route_to(env, by_distance[0]), sec=202)
     assert graph.wait_state("third", "done", "failed")["state"] == "done", bridge.output()
     assert bridge.popen.poll() is None, bridge.output()
+
+
+def test_a_plan_sent_before_any_vehicle_is_flown_once_one_answers(spawn, ros_node, env) -> None:
+    bridge, _, port = start(spawn, env, with_sitl=False)
+    graph = Graph(ros_node, env)
+    graph.wait_link("connecting")
+    graph.send_plan("early", route_to(env, env.landmarks[0]), sec=300)
+    assert graph.wait_state("early", "waiting_for_link")["error"] is None
+    start_sitl(spawn, env, port, "--speedup", "50")
+    graph.wait_link("connected")
+    assert graph.wait_state("early", "done", "failed")["state"] == "done", bridge.output()
+    assert graph.drone[-1]["reconnects"] == 0

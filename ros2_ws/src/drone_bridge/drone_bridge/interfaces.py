@@ -18,8 +18,8 @@ Published (std_msgs/String, JSON objects):
 
 `/mission/status`, on every change and at 1 Hz:
     id            the /plan/result id of the plan being flown (or "path-<sec>.<nanosec>"), or null
-    state         "idle" | "waiting_for_map" | "uploading" | "starting" | "flying" | "done" |
-                  "failed" | "replaced"
+    state         "idle" | "waiting_for_map" | "waiting_for_link" | "uploading" | "starting" |
+                  "flying" | "done" | "failed" | "replaced"
     current_item  the vehicle's current mission item (MISSION_CURRENT), or null
     items_reached [seq, ...] in order
     total         number of mission items (item 0, home, included)
@@ -29,8 +29,8 @@ Published (std_msgs/String, JSON objects):
     error         why the mission failed ("upload failed: ... MAV_MISSION_...", "vehicle
                   refused: ...", "start failed: timed out ...", "vehicle disarmed at item k
                   before the mission finished"), or null; set only with state "failed". (A
-                  plan whose start the link loss interrupted waits in "uploading" and is flown
-                  once the link is back.)
+                  plan that arrives, or whose start is interrupted, while the link is down
+                  waits in "waiting_for_link" and is flown once the link is back.)
     plan_file     the .plan file the mission was exported to, or null
 
 Subscribed: `/plan/path` (nav_msgs/Path, frame "map"), `/plan/result` (String JSON, keys in
@@ -62,8 +62,8 @@ MISSION_STATUS_KEYS = {"id": (str, type(None)), "state": str,
                        "waypoints": int, "landmarks_reached": list, "done": bool,
                        "error": (str, type(None)), "plan_file": (str, type(None))}
 LINK_STATES = ("connecting", "connected", "lost")
-MISSION_STATES = ("idle", "waiting_for_map", "uploading", "starting", "flying", "done",
-                  "failed", "replaced")
+MISSION_STATES = ("idle", "waiting_for_map", "waiting_for_link", "uploading", "starting",
+                  "flying", "done", "failed", "replaced")
 
 
 def status_json(payload: dict[str, Any], keys: dict[str, Any], what: str) -> str:

@@ -101,9 +101,13 @@ class MissionRunner(threading.Thread):
         self._stopping.set()
 
     def snapshot(self) -> dict[str, Any]:
-        """The /mission/status payload now."""
+        """The /mission/status payload now (a plan held back by a missing link shows as
+        "waiting_for_link" unless a mission is active)."""
         with self._lock:
             job, state, error = self._job, self._state, self._error
+            if (self._pending is not None and self._link != "connected"
+                    and state not in ("starting", "flying")):
+                job, state, error = self._pending, "waiting_for_link", None
         return self._status(job, state, error)
 
     def _status(self, job: Job | None, state: str, error: str | None) -> dict[str, Any]:
@@ -195,7 +199,7 @@ class MissionRunner(threading.Thread):
             if isinstance(exc, LinkLost) or not self.vehicle.link_up:
                 with self._lock:  # fly it once the link is back, unless a newer plan came
                     self._pending = self._pending or job
-                    self._state = "uploading"
+                    self._state = "waiting_for_link"
                     self._link_error = f"link lost while starting {job.mission_id}: {exc}"
                 return
             kind = ("upload failed" if isinstance(exc, MissionError) else
