@@ -4,7 +4,8 @@ from pathlib import Path
 
 import pytest
 
-from ltl_parser_node.baseline import BaselineParser, TrainConfig, save, train
+from ltl_parser_node.baseline import (BaselineParser, LastMentionParser, TrainConfig, save,
+                                      train)
 from ltl_parser_node.data import CityData, Example
 from ltl_parser_node.evaluate import EvaluationError, load_any_parser
 from ltl_parser_node.model import Candidate
@@ -82,3 +83,13 @@ def test_unknown_model_kinds_and_folders_give_a_clear_error(tmp_path):
     (tmp_path / "model.safetensors").write_bytes(b"not safetensors")
     with pytest.raises(ValueError, match="cannot load the baseline"):
         load_any_parser(tmp_path)
+
+
+def test_last_mention_reference_takes_the_landmark_named_last():
+    reference = LastMentionParser(LANDMARKS)
+    candidates = reference.parse("Start at the Green Park, pass the red barn, stop at Blue Towr")
+    assert [c.postfix for c in candidates] == ["at_blue_tower F", "at_red_barn F",
+                                               "at_green_park F"]
+    assert [c.postfix for c in reference.parse("the barn then the tower then the barn")] == [
+        "at_red_barn F", "at_blue_tower F"]
+    assert reference.parse("fly north for a while") == []

@@ -120,6 +120,10 @@ def test_ltl_eval_end_to_end_on_a_small_file(small_city, tmp_path):
     assert dev.returncode == 0, dev.stderr
     city = load_city(landmarks, tsv)
     assert 0 < json.loads(out.read_text())["n"] < ROWS == len(city.examples)
+    reference = run("ltl-eval", "--landmarks", str(landmarks), "--tsv", str(tsv),
+                    "--last-mention", "--json", str(out))
+    assert reference.returncode == 0, reference.stderr
+    assert json.loads(out.read_text())["model"] == "last-mention"
 
 
 def test_ltl_eval_without_a_baseline_for_the_city_says_how_to_train_one(small_city, tmp_path):

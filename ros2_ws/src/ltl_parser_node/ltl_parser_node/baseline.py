@@ -7,6 +7,10 @@ landmark; the plan is then the shortest path from the start to the predicted goa
 the candidate formula ``at_<goal> F`` asks the planner for. ``parse`` follows the parser protocol
 (candidates best first), so the evaluation harness and the node treat it like any other parser.
 
+``LastMentionParser`` is a reference without training: the goal is the landmark the instruction
+names last (fuzzy name matching from ``text``). It shows how much of goal-state accuracy comes
+from naming the goal at the end of the sentence.
+
 Files in the model folder: ``model.safetensors`` (weights), ``config.json`` (``"kind":
 "baseline"``, sizes, the landmark classes), ``vocab.json`` (the n-gram features),
 ``metrics.json`` (training figures and, under ``dev_eval``, the ``ltl-eval`` figures on the
@@ -33,6 +37,8 @@ from ltl_parser_node.data import (DEV_FRACTION, DEV_SEED, CityData, Example, loa
                                   split_by_trajectory)
 from ltl_parser_node.evaluate import EvaluationError, city_environment, evaluate
 from ltl_parser_node.model import Candidate
+from ltl_parser_node.text import LandmarkMatcher
+from ltl_parser_node.text import words as text_words
 from ltl_planner_node.ltl import proposition
 
 KIND = "baseline"
@@ -161,6 +167,22 @@ class BaselineParser:
         top = torch.topk(log_probs, min(beam, len(self.landmarks)))
         return [Candidate(f"{self.landmarks[i]['proposition']} F", float(score))
                 for score, i in zip(top.values.tolist(), top.indices.tolist())]
+
+
+class LastMentionParser:
+    """Reference parser: ``at_<landmark named last> F``, then the earlier-named ones."""
+
+    def __init__(self, landmarks: Sequence[dict]):
+        self.landmarks = [{"id": lm["id"], "name": lm["name"], "proposition": proposition(lm["name"])}
+                          for lm in landmarks]
+        self.matcher = LandmarkMatcher({lm["proposition"]: [lm["name"]] for lm in self.landmarks})
+
+    def parse(self, utterance: str, beam: int = DEFAULT_NBEST) -> list[Candidate]:
+        """Named landmarks from the last back, as goals; no candidate when none is named."""
+        mentions = self.matcher.find(text_words(utterance))
+        latest_first = list(dict.fromkeys(m.proposition for m in reversed(mentions)))
+        return [Candidate(f"{prop} F", -float(rank)) for rank, prop in
+                enumerate(latest_first[:beam])]
 
 
 def _goal_classes(city: CityData) -> tuple[list[dict], dict[int, int]]:

@@ -4,6 +4,9 @@
              [--split {all,train,dev}] [--fallback] [--rows]
     ltl-eval --all DATA_DIR (--model MODELS_DIR | --baseline) [--json OUT] [--split ...]
 
+``--last-mention`` in place of a model scores the untrained reference that takes the landmark
+named last as the goal: the floor any trained parser should clear.
+
 Each row: parse the utterance, plan the best candidate with ``ltl_planner_node.planner.plan``
 from the cell of the trajectory's first landmark, and score the plan's landmark sequence against
 the trajectory's (``metrics``). A parse or plan failure scores as wrong and is counted, never
@@ -190,27 +193,40 @@ def select_split(examples: list[Example], split: str) -> list[Example]:
     return train if split == "train" else dev
 
 
-def evaluate_files(landmarks: Path, tsv: Path, model: Path | None, *, split: str = "all",
-                   fallback: bool = False, rows: bool = False,
+LAST_MENTION = "last-mention"
+"""The ``model`` value that asks for the untrained reference ``baseline.LastMentionParser``."""
+
+
+def _city_parser(city: CityData, model: Path | str | None, models_dir: Path):
+    """(parser, where it came from): the model folder, the city's baseline, or the reference."""
+    if model == LAST_MENTION:
+        from ltl_parser_node.baseline import LastMentionParser
+        return LastMentionParser(city.landmarks), LAST_MENTION
+    model_dir = Path(model) if model is not None else baseline_dir(city.city, models_dir)
+    if model is None and not (model_dir / "config.json").is_file():
+        raise EvaluationError(f"no baseline for city {city.city!r} at {model_dir}; train it "
+                              f"with: ltl-baseline --landmarks {city.landmarks_path} --tsv "
+                              f"TSV --out {model_dir}")
+    try:
+        return load_any_parser(model_dir), str(model_dir)
+    except (ValueError, RuntimeError) as exc:  # RuntimeError: weights that do not fit
+        raise EvaluationError(f"cannot load the model {model_dir}: {exc}") from exc
+
+
+def evaluate_files(landmarks: Path, tsv: Path, model: Path | str | None, *,
+                   split: str = "all", fallback: bool = False, rows: bool = False,
                    models_dir: Path = MODELS_DIR) -> dict:
-    """Load a city's files and its parser (``model``, or the city's baseline when None), score."""
+    """Load a city's files and its parser, and score it. ``model``: a model folder, None for
+    the city's baseline, or LAST_MENTION for the untrained reference."""
     try:
         city = load_city(landmarks, tsv)
     except ValueError as exc:
         raise EvaluationError(str(exc)) from exc
-    model_dir = Path(model) if model is not None else baseline_dir(city.city, models_dir)
-    if model is None and not (model_dir / "config.json").is_file():
-        raise EvaluationError(f"no baseline for city {city.city!r} at {model_dir}; train it "
-                              f"with: ltl-baseline --landmarks {landmarks} --tsv {tsv} "
-                              f"--out {model_dir}")
-    try:
-        parser = load_any_parser(model_dir)
-    except (ValueError, RuntimeError) as exc:  # RuntimeError: weights that do not fit
-        raise EvaluationError(f"cannot load the model {model_dir}: {exc}") from exc
+    parser, source = _city_parser(city, model, models_dir)
     env = city_environment(landmarks)
     result = evaluate(parser, city, select_split(city.examples, split), env, fallback=fallback,
                       rows=rows)
-    return {"city": city.city, "split": split, "model": str(model_dir),
+    return {"city": city.city, "split": split, "model": source,
             "kind": type(parser).__name__, "malformed": city.malformed, "fallback": fallback,
             **result}
 
@@ -253,16 +269,16 @@ def format_table_iv(results: dict[str, dict], label: str) -> str:
     A city that could not be scored shows '-' and is left out of our average."""
     cities = [c for c in PAPER_CITIES if c in results] + sorted(set(results) - set(PAPER_CITIES))
     width = max(7, *(len(_city_label(c)) for c in cities))
-    header = f"{'':<16}" + "".join(f"{_city_label(c):>{width + 1}}" for c in cities)
+    header = f"{'':<20}" + "".join(f"{_city_label(c):>{width + 1}}" for c in cities)
     header += f"{'Avg':>7}{'ED':>6}"
     mean = average(results)
     ours = "".join(f"{'-':>{width + 1}}" if "error" in results[c]
                    else f"{100 * results[c]['goal_accuracy']:>{width + 1}.1f}" for c in cities)
-    lines = [header, f"{'ours: ' + label:<16}{ours}"
+    lines = [header, f"{'ours: ' + label:<20}{ours}"
              f"{100 * mean['goal_accuracy']:>7.1f}{mean['edit_distance']:>6.2f}"]
     for kind, paper in PAPER_TABLE_IV.items():
         by_city = dict(zip(PAPER_CITIES, paper["accuracy"]))
-        lines.append(f"{'paper: ' + kind:<16}"
+        lines.append(f"{'paper: ' + kind:<20}"
                      + "".join(f"{by_city[c]:>{width + 1}.1f}" if c in by_city
                                else f"{'-':>{width + 1}}" for c in cities)
                      + f"{paper['average']:>7.1f}{paper['edit_distance']:>6.2f}")
@@ -293,13 +309,15 @@ def city_dirs(data_dir: Path) -> list[Path]:
     return found
 
 
-def evaluate_all(data_dir: Path, model_root: Path | None, *, split: str, fallback: bool,
-                 rows: bool = False) -> dict[str, dict]:
-    """Every city of ``data_dir``: its baseline (``model_root`` None) or model_root/<city>;
-    a city that cannot be scored (say, no model) gets {"city", "error"} instead."""
+def evaluate_all(data_dir: Path, model_root: Path | str | None, *, split: str,
+                 fallback: bool, rows: bool = False) -> dict[str, dict]:
+    """Every city of ``data_dir``: its baseline (``model_root`` None), model_root/<city>, or
+    the LAST_MENTION reference; a city that cannot be scored (say, no model) gets {"city",
+    "error"} instead."""
     results = {}
     for directory in city_dirs(data_dir):
-        model = None if model_root is None else Path(model_root) / directory.name
+        model = (model_root if model_root in (None, LAST_MENTION)
+                 else Path(model_root) / directory.name)
         try:
             result = evaluate_files(directory / "landmarks.json", directory / "train.tsv",
                                     model, split=split, fallback=fallback, rows=rows)
@@ -322,6 +340,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                                                   "holding one model folder per city)")
     which.add_argument("--baseline", action="store_true",
                        help="the city's no-LTL baseline, models/<city>/baseline")
+    which.add_argument("--last-mention", action="store_true",
+                       help="untrained reference: the goal is the landmark named last")
     ap.add_argument("--json", type=Path, metavar="OUT", help="write the figures as JSON")
     ap.add_argument("--split", choices=SPLITS, default="all",
                     help="all rows, or the train / dev part of the fixed split by trajectory")
@@ -334,7 +354,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         ap.error("give --landmarks and --tsv, or --all DATA_DIR")
     if args.all is not None and (args.landmarks or args.tsv):
         ap.error("--all replaces --landmarks/--tsv")
-    model = None if args.baseline else args.model
+    model = None if args.baseline else LAST_MENTION if args.last_mention else args.model
     torch.set_num_threads(1)  # one row at a time: extra threads only contend (2 shared cores)
     try:
         if args.all is None:
@@ -344,7 +364,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         else:
             cities = evaluate_all(args.all, model, split=args.split, fallback=args.fallback,
                                   rows=args.rows)
-            label = "baseline" if args.baseline else "model"
+            label = "baseline" if args.baseline else LAST_MENTION if args.last_mention \
+                else "model"
             print(format_details(cities))
             print(f"\nGoal-state accuracy (%), ours on the {args.split} rows of train.tsv, the "
                   "paper's on its held-out test set (Table IV):")
