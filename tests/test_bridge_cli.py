@@ -4,11 +4,12 @@ way, fail cleanly (never hang) when the vehicle disappears, and reject bad files
 from __future__ import annotations
 
 import json
+import socket
 import subprocess
 import sys
 from pathlib import Path
 
-from test_mission_protocol import HOME, start_sitl
+from test_mission_protocol import HOME, SITL, start_sitl
 
 CLI = str(Path(sys.executable).with_name("drone-mission"))
 FAST = ("--speedup", "50")
@@ -99,3 +100,17 @@ def test_bad_files_and_unreachable_vehicles_exit_with_a_reason(tmp_path) -> None
     silent = run_cli("upload", "--address", "udpout:127.0.0.1:9", "--waypoints",
                      str(small_route(tmp_path)), "--connect-timeout", "1")
     assert silent.returncode == 1 and "no heartbeat" in silent.stderr
+
+
+def test_fly_over_tcp_as_with_arducopter_sitl(spawn, tmp_path) -> None:
+    """ArduCopter SITL serves tcp:127.0.0.1:5760; the same client code must work over TCP."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    spawn(SITL, "--address", f"tcpin:127.0.0.1:{port}", "--home", ",".join(map(str, HOME)),
+          *FAST, name="drone-sitl")
+    done = run_cli("fly", "--address", f"tcp:127.0.0.1:{port}", "--waypoints",
+                   str(small_route(tmp_path)), "--altitude", "10", "--json",
+                   "--connect-timeout", "30")
+    assert done.returncode == 0, done.stderr + done.stdout
+    assert [e["seq"] for e in events(done.stdout) if e["event"] == "reached"] == [1, 2, 3, 4, 5]

@@ -117,16 +117,19 @@ class Vehicle:
         """Open (or reopen, after a heartbeat timeout: the vehicle may have rebooted) the
         connection and wait for an autopilot's heartbeat; LinkLost after `timeout`."""
         self.close()
-        try:
-            self.conn = mavutil.mavlink_connection(self.address, source_system=GCS_SYSTEM_ID,
-                                                   source_component=GCS_COMPONENT_ID,
-                                                   autoreconnect=True)
-        except OSError as exc:
-            raise LinkLost(f"cannot open {self.address}: {exc}") from None
+        deadline = time.monotonic() + timeout
+        while self.conn is None:
+            try:
+                self.conn = mavutil.mavlink_connection(
+                    self.address, source_system=GCS_SYSTEM_ID,
+                    source_component=GCS_COMPONENT_ID, autoreconnect=True, retries=0)
+            except OSError as exc:  # e.g. TCP refused: the autopilot may still be booting
+                if time.monotonic() + 0.5 > deadline:
+                    raise LinkLost(f"cannot open {self.address}: {exc}") from None
+                time.sleep(0.5)
         if self.signing_key is not None:
             self.conn.setup_signing(self.signing_key, sign_outgoing=True)
         self.conn.message_hooks.append(self._on_message)
-        deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             self._send_gcs_heartbeat(force=True)
             msg = self.conn.recv_match(type="HEARTBEAT", blocking=True,
