@@ -200,3 +200,20 @@ def test_agrees_with_ltlf2dfa_on_random_formulas_and_traces() -> None:
                 disagreements.append((ltl.to_postfix(f), trace))
     assert checked == 20000
     assert not disagreements, f"{len(disagreements)} disagreements, e.g. {disagreements[:3]}"
+
+
+def test_constants_fold_under_temporal_operators() -> None:
+    assert ltl.simplify(p("true G")) == TRUE and ltl.simplify(p("false F")) == FALSE
+    assert ltl.simplify(p("true at_a U")) == ("F", A)
+    assert ltl.simplify(p("at_a true U")) == TRUE
+    assert ltl.simplify(p("at_a F F")) == ("F", A)
+    assert ltl.simplify(p("true X")) == ("X", TRUE)  # at the last state X true is false
+
+
+def test_progressions_of_nested_until_stay_finite() -> None:
+    g = ltl.simplify(p("at_a at_b & F G true G at_a at_c U U at_c at_a & G U U"))
+    seen = set()
+    for _ in range(20):
+        g = progress(g, set())
+        seen.add(g)
+    assert len(seen) <= 2

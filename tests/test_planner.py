@@ -190,10 +190,10 @@ def test_search_is_bounded():
     assert plan(graph, "at_side at_far F & F", 0).cost == pytest.approx(29 + 29)
 
 
-def test_formulas_whose_progressions_grow_are_refused_quickly(loop):
-    growing = "at_a at_b & F G true G at_a at_c U U at_c at_a & G U U"
-    with pytest.raises(PlanningError, match="its progressions keep growing"):
-        plan(loop, growing, 0)
+def test_nested_until_formulas_end_and_long_formulas_are_refused_quickly(loop):
+    nested = "at_a at_b & F G true G at_a at_c U U at_c at_a & G U U"
+    with pytest.raises(PlanningError, match="unsatisfiable|never|no path"):
+        plan(loop, nested, 0)  # needs a cell that is both A and C: the search must still end
     with pytest.raises(PlanningError, match="formula too long: 3001 operators and operands"):
         plan(loop, "at_a" + " X" * 3000, 0)
 

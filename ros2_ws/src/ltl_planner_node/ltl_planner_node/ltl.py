@@ -88,6 +88,9 @@ def _junction(op: str, operands: Iterable[Formula]) -> Formula:
             kept.add(f)
     if any(("!", f) in kept for f in kept):
         return zero  # a and !a, or a or !a
+    dual = "|" if op == "&" else "&"
+    kept = {f for f in kept  # absorption: a & (a | b) = a, a | (a & b) = a
+            if not (isinstance(f, tuple) and f[0] == dual and any(g in kept for g in f[1:]))}
     if not kept:
         return unit
     if len(kept) == 1:
@@ -196,8 +199,14 @@ def propositions(f: Formula) -> frozenset[str]:
 
 def progress(f: Formula, state: Iterable[str]) -> Formula:
     """The formula that the rest of the trace must satisfy after a state (Table I)."""
-    g = _simplify(f)
-    return _progress(g, propositions(g) & frozenset(state))
+    g = simplify(f)
+    return _step(g, propositions(g) & frozenset(state))
+
+
+@lru_cache(maxsize=1 << 20)
+def _step(f: Formula, state: frozenset[str]) -> Formula:
+    """One progression step, in the Boolean normal form that keeps progressions finite."""
+    return _normal(_progress(f, state))
 
 
 @lru_cache(maxsize=1 << 20)
@@ -214,7 +223,7 @@ def _progress(f: Formula, state: frozenset[str]) -> Formula:
     if op == "|":
         return disj(*(_progress(a, state) for a in f[1:]))
     if op == "X":
-        return _simplify(f[1])
+        return simplify(f[1])
     if op == "F":
         return disj(_progress(f[1], state), f)
     if op == "G":
@@ -225,18 +234,90 @@ def _progress(f: Formula, state: frozenset[str]) -> Formula:
 
 
 @lru_cache(maxsize=None)
-def _simplify(f: Formula) -> Formula:
-    """Canonical form of a parsed formula (n-ary, sorted, absorbed) so equal states hash equal."""
+def simplify(f: Formula) -> Formula:
+    """Canonical form of a formula (n-ary, sorted, constants absorbed) so that equal states
+    hash equal. Progression only recombines subformulas of its input with &, | and !, so a
+    simplified formula's progressions need no temporal rules of their own."""
     if isinstance(f, str) or len(f) == 1:
         return f
-    op, args = f[0], [_simplify(a) for a in f[1:]]
+    op, args = f[0], [simplify(a) for a in f[1:]]
     if op == "&":
         return conj(*args)
     if op == "|":
         return disj(*args)
     if op == "!":
         return neg(args[0])
+    return _temporal(op, *args)
+
+
+def _temporal(op: str, *args: Formula) -> Formula:
+    """X, F, G, U with the LTLf-valid constant and idempotence rules (X true stays: at the
+    last state X true is false)."""
+    if op in ("F", "G"):
+        (g,) = args
+        if g in (TRUE, FALSE):
+            return g
+        if isinstance(g, tuple) and g[0] == op:
+            return g  # FF f = F f, GG f = G f
+    elif op == "X" and args[0] == FALSE:
+        return FALSE
+    elif op == "U":
+        left, right = args
+        if right in (TRUE, FALSE):
+            return right  # f U true = true; f U false = false
+        if left == FALSE:
+            return right
+        if left == TRUE:
+            return _temporal("F", right)
     return (op, *args)
+
+
+_MAX_CLAUSES = 64  # past this a disjunctive form costs more than it saves
+
+
+@lru_cache(maxsize=1 << 16)
+def _normal(f: Formula) -> Formula:
+    """A minimal disjunctive normal form over temporal subformulas and literals.
+
+    Progression keeps recombining the same subformulas, e.g. A & ((A & (Y | B)) | B), which
+    is A & (Y | B) again; without a normal form such states grow without end although the
+    set of distinct progressions is finite. Clauses that contradict themselves or contain
+    another clause are dropped.
+    """
+    clauses = _clauses(f)
+    if clauses is None:
+        return f
+    minimal = [c for c in clauses if not any(d < c for d in clauses)]
+    return disj(*(conj(*c) for c in minimal))
+
+
+def _clauses(f: Formula) -> frozenset[frozenset[Formula]] | None:
+    """f as a set of conjunctive clauses (None when there would be too many)."""
+    if f == TRUE:
+        return frozenset((frozenset(),))
+    if f == FALSE:
+        return frozenset()
+    if isinstance(f, tuple) and f[0] == "!" and isinstance(f[1], tuple) and f[1][0] in "&|":
+        dual = "|" if f[1][0] == "&" else "&"  # De Morgan
+        return _clauses((dual, *(neg(a) for a in f[1][1:])))
+    if isinstance(f, tuple) and f[0] == "|":
+        parts = [_clauses(a) for a in f[1:]]
+        if any(p is None for p in parts):
+            return None
+        out = frozenset().union(*parts)
+    elif isinstance(f, tuple) and f[0] == "&":
+        out = frozenset((frozenset(),))
+        for a in f[1:]:
+            part = _clauses(a)
+            if part is None:
+                return None
+            out = frozenset(c | d for c in out for d in part
+                            if not any(neg(x) in c for x in d))
+            if len(out) > _MAX_CLAUSES:
+                return None
+    else:
+        return frozenset((frozenset((f,)),))
+    return out if len(out) <= _MAX_CLAUSES else None
 
 
 def holds_at_end(f: Formula, state: Iterable[str]) -> bool:
@@ -268,10 +349,10 @@ def accepts(f: Formula, trace: Sequence[Iterable[str]]) -> bool:
     """Whether a finite, non-empty trace (a sequence of sets of true propositions) satisfies f."""
     if not trace:
         raise ValueError("a trace has at least one state")
-    g = _simplify(f)
+    g = simplify(f)
     relevant = propositions(g)  # progression never adds propositions, so one set serves all
     for state in trace[:-1]:
-        g = _progress(g, relevant.intersection(state))
+        g = _step(g, relevant.intersection(state))
         if g == FALSE:
             return False
     return _last(g, relevant.intersection(trace[-1]))

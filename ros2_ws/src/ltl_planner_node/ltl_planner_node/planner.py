@@ -41,9 +41,9 @@ from .ltl import FALSE, Formula
 
 NO_PROPS: frozenset[str] = frozenset()
 DEFAULT_MAX_EXPANSIONS = 200_000
-# Bound on a task's and its progressions' size: the LTL module's simplification does not make
-# every formula's progressions a finite set (some nestings of U and G grow a little each
-# step), and the recursive formula functions must stay far from Python's recursion limit.
+# Bound on a task's and its progressions' size: the recursive formula functions must stay far
+# from Python's recursion limit (the LTL module's normal form keeps progressions finite, but
+# past its clause limit it leaves a formula as it is).
 MAX_FORMULA_SIZE = 400
 
 
