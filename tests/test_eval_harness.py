@@ -80,7 +80,8 @@ def test_table_iv_shape_puts_the_paper_rows_beside_ours():
     ours["boston"] = {"city": "boston", "error": "no model"}
     table = format_table_iv(ours, "baseline").splitlines()
     assert table[0].split() == ["Austin", "Ann", "Arbor", "Boston", "Avg", "ED"]
-    assert table[1].split() == ["ours:", "baseline", "50.0", "50.0", "-", "50.0", "2.00"]
+    assert table[1].split()[:7] == ["ours:", "baseline", "50.0", "50.0", "-", "50.0", "2.00"]
+    assert table[1].endswith("(over the 2 scored of 3 cities)")
     assert table[3].split()[2:] == ["66.7", "78.4", "60.3", "68.5", "3.28"]
     assert PAPER_TABLE_IV["model"]["accuracy"][PAPER_CITIES.index("new-haven")] == 88.5
 

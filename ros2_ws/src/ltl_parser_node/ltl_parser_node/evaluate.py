@@ -207,6 +207,8 @@ def _city_parser(city: CityData, model: Path | str | None, models_dir: Path):
         raise EvaluationError(f"no baseline for city {city.city!r} at {model_dir}; train it "
                               f"with: ltl-baseline --landmarks {city.landmarks_path} --tsv "
                               f"TSV --out {model_dir}")
+    if not (model_dir / "config.json").is_file():
+        raise EvaluationError(f"no model at {model_dir} (no config.json there)")
     try:
         return load_any_parser(model_dir), str(model_dir)
     except (ValueError, RuntimeError) as exc:  # RuntimeError: weights that do not fit
@@ -276,6 +278,8 @@ def format_table_iv(results: dict[str, dict], label: str) -> str:
                    else f"{100 * results[c]['goal_accuracy']:>{width + 1}.1f}" for c in cities)
     lines = [header, f"{'ours: ' + label:<20}{ours}"
              f"{100 * mean['goal_accuracy']:>7.1f}{mean['edit_distance']:>6.2f}"]
+    if mean["cities"] < len(cities):
+        lines[1] += f"  (over the {mean['cities']} scored of {len(cities)} cities)"
     for kind, paper in PAPER_TABLE_IV.items():
         by_city = dict(zip(PAPER_CITIES, paper["accuracy"]))
         lines.append(f"{'paper: ' + kind:<20}"
