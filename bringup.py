@@ -37,6 +37,7 @@ BIN = Path(sys.executable).parent
 NODES = {"sitl": "drone-sitl", "map_server": "map_server", "planner": "planner",
          "parser": "parser", "bridge": "bridge"}
 ROS_NODES = [n for n in NODES if n != "sitl"]
+MISSION_ENDS = ("done", "failed", "replaced")  # /mission/status states that end a flight
 
 
 def pick_domain_id() -> int:
@@ -143,6 +144,7 @@ class Graph:
     def start(self, env: dict[str, str]) -> None:
         for child in self.children:
             child.start(env)
+            print(f"started {child.name} (pid {child.popen.pid})")
 
     def dead_child(self) -> Child | None:
         return next((c for c in self.children if c.exit_code() is not None), None)
@@ -206,9 +208,15 @@ class Supervisor:
         from sensor_msgs.msg import NavSatFix
         from std_msgs.msg import String
 
-        self._rclpy = rclpy
-        rclpy.init()
-        self.node = rclpy.create_node(f"bringup_{os.getpid()}")
+        from rclpy.executors import SingleThreadedExecutor
+
+        # A context of its own, so that several supervisors (tests) can live in one process.
+        self._context = rclpy.Context()
+        rclpy.init(context=self._context)
+        self.node = rclpy.create_node(f"bringup_{os.getpid()}_{id(self)}",
+                                      context=self._context)
+        self._executor = SingleThreadedExecutor(context=self._context)
+        self._executor.add_node(self.node)
         self.graph = graph
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                              reliability=ReliabilityPolicy.RELIABLE)
@@ -245,7 +253,7 @@ class Supervisor:
                 raise ChildDied(dead)
             if time.monotonic() > deadline:
                 raise TimeoutError(f"timed out after {timeout:.0f} s waiting for {what}")
-            self._rclpy.spin_once(self.node, timeout_sec=0.05)
+            self._executor.spin_once(timeout_sec=0.05)
 
     def wait_ready(self, nodes: list[str], timeout: float) -> None:
         """Every started ROS node discovered, the map latched, a vehicle heartbeat seen."""
@@ -272,8 +280,9 @@ class Supervisor:
                      if r.get("id") == instruction_id and accept(r)), None)
 
     def close(self) -> None:
+        self._executor.shutdown()
         self.node.destroy_node()
-        self._rclpy.shutdown()
+        self._context.shutdown()
 
 
 def fly_instruction(sup: Supervisor, text: str, timeout: float, follow_flight: bool) -> dict:
@@ -287,17 +296,22 @@ def fly_instruction(sup: Supervisor, text: str, timeout: float, follow_flight: b
     summary: dict[str, Any] = {"id": instruction_id, "instruction": text, "parse": parsed}
     if parsed.get("error"):
         return summary
-    sup.spin_until(lambda: sup.result("/plan/result", instruction_id) is not None, timeout,
-                   "the planner's result")
-    summary["plan"] = sup.result("/plan/result", instruction_id)
+    planned = lambda r: not r.get("superseded")  # noqa: E731  (not a later notice)
+    sup.spin_until(lambda: sup.result("/plan/result", instruction_id, planned) is not None,
+                   timeout, "the planner's result")
+    summary["plan"] = sup.result("/plan/result", instruction_id, planned)
     if summary["plan"].get("error") or not follow_flight:
         return summary
     sup.track.clear()
-    finished = lambda r: bool(r.get("done") or r.get("error"))  # noqa: E731
+    finished = lambda r: r.get("state") in MISSION_ENDS  # noqa: E731
     sup.spin_until(lambda: sup.result("/mission/status", instruction_id, finished) is not None,
                    timeout, "the flight to end")
     summary["mission"] = sup.result("/mission/status", instruction_id, finished)
     summary["flight_seconds"] = time.monotonic() - started
+    if summary["mission"]["state"] == "done":  # landed and disarmed is the end of a flight
+        landed = lambda: sup.vehicle_status.get("on_ground") and not sup.vehicle_status.get("armed")  # noqa: E731
+        sup.spin_until(landed, timeout, "the vehicle to land and disarm")
+    summary["vehicle"] = dict(sup.vehicle_status)
     summary["track"] = list(sup.track)
     return summary
 
@@ -317,10 +331,15 @@ def print_summary(summary: dict[str, Any]) -> None:
     print(f"landmarks   : {' -> '.join(plan.get('landmarks', []))}")
     print(f"plan        : {len(plan.get('cells', []))} cells, {plan.get('cost', 0):.0f} m")
     if mission:
-        print(f"mission     : {mission.get('total')} items, reached {mission.get('reached')}")
-        print(f"flight time : {summary['flight_seconds']:.1f} s (wall clock)")
-        print(f"end state   : {'done' if mission.get('done') else 'error: ' + str(mission.get('error'))}"
-              f", mode {mission.get('mode')}, armed {mission.get('armed')}")
+        print(f"mission     : {mission['total']} items ({mission['waypoints']} waypoints), "
+              f"reached {len(mission['items_reached'])}; landmarks reached: "
+              f"{' -> '.join(mission['landmarks_reached'])}")
+        print(f"flight time : {summary['flight_seconds']:.1f} s wall clock")
+        vehicle = summary.get("vehicle") or {}
+        print(f"end state   : mission {mission['state']}"
+              f"{': ' + mission['error'] if mission.get('error') else ''}; vehicle "
+              f"{vehicle.get('mode')}, {'armed' if vehicle.get('armed') else 'disarmed'}, "
+              f"{'on the ground' if vehicle.get('on_ground') else 'airborne'}")
 
 
 def render_summary(env_spec: str, summary: dict[str, Any], out: Path) -> None:
@@ -347,6 +366,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                     help="UDP port between bridge and SITL (default: a free one; with --only "
                          "split across two bringups, give both the same port)")
     ap.add_argument("--run-dir", type=Path, help="where logs and the map PNG go")
+    ap.add_argument("--speedup", type=float, help="simulated time per wall-clock second (SITL)")
     ap.add_argument("--timeout", type=float, default=180.0, help="seconds per waiting step")
     return ap.parse_args(argv)
 
@@ -372,6 +392,8 @@ def main(argv: list[str] | None = None) -> int:
     run_dir = args.run_dir or ROOT / "runs" / time.strftime("%Y%m%d-%H%M%S")
     run_dir.mkdir(parents=True, exist_ok=True)
     config = load_config(args.env, args.config)
+    if args.speedup:
+        config["sitl"]["speedup"] = args.speedup
     port = args.mavlink_port or free_udp_port()
     graph = build_graph(only, config, args.env, run_dir, port)
     signal.signal(signal.SIGTERM, _interrupt)
