@@ -64,7 +64,8 @@ def test_trajectory_satisfies_its_intent_and_the_alternative_does_not(annotation
         assert a.intent.waypoints[-1] == a.path[-1]
         if a.alt_path:  # the alternative, when there is one, is excluded by the words
             assert not ltl.accepts(formula, ann.trace(a.alt_path))
-            assert a.alt_path[0] == a.path[0] and a.alt_path[-1] == a.path[-1]
+            assert a.alt_path[-1] == a.path[-1]
+            assert a.alt_path[0] == a.path[0] or a.intent.start is not None
 
 
 def test_avoided_landmark_is_off_the_trajectory_and_on_the_alternative(annotations) -> None:

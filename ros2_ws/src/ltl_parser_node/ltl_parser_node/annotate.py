@@ -9,10 +9,11 @@ without articles, English or local names, small typos and case changes).
 Two disjoint template sets, ``A`` for training and ``B`` held out, measure how well a parser
 generalises to phrasings it never saw. The output is what ``ltl-train`` and ``ltl-eval`` read:
 landmarks.json, train.tsv and paths.json. No formula is written: the intent's formula is only used
-here to keep the alternative path (paths.json ``alt_path``) one the instruction excludes, or none.
-That is the weak signal that teaches avoidance: a trajectory that avoids X satisfies the formula
-with or without "avoid X", only a path through X tells them apart, so an avoid clause always
-comes with an alternative through X.
+here to make the alternative path (paths.json ``alt_path``) one the instruction excludes, as the
+paper's annotators were asked to. That is the weak signal that teaches what the trajectory alone
+cannot: a trajectory that avoids X satisfies the formula with or without "avoid X", and one that
+starts at S satisfies it with or without "from S"; only an alternative through X, or from
+elsewhere, tells them apart.
 """
 from __future__ import annotations
 
@@ -143,12 +144,11 @@ def trace(names: Sequence[str]) -> list[set[str]]:
 
 def choose_intent(rng: random.Random, path: Sequence[str], alt: Sequence[str],
                   near: Sequence[str]) -> tuple[Intent, tuple[str, ...]]:
-    """An intent the path satisfies, and the alternative path it excludes (empty when it
-    excludes none: then there is no alternative to learn from, as when an annotator's words fit
-    both paths shown).
+    """An intent the path satisfies, and an alternative path it excludes.
 
-    ``near`` are landmarks off the path, nearest first, for avoid clauses when the alternative
-    passes none. Then the alternative becomes the path with a detour through the avoided one.
+    The simulated alternative is kept when the words exclude it. Otherwise the alternative is
+    what an annotator would have been shown to make one of their words necessary (see
+    ``counterexample``). ``near`` are landmarks off the path, nearest first.
     """
     start = path[0] if rng.random() < P_START else None
     middle = tuple(n for n in path[1:-1] if rng.random() < P_MIDDLE)
@@ -156,26 +156,30 @@ def choose_intent(rng: random.Random, path: Sequence[str], alt: Sequence[str],
     avoid = None
     if rng.random() < P_AVOID and (off_path or near):
         avoid = rng.choice(off_path) if off_path else rng.choice(list(near[:_NEAR_CANDIDATES]))
-        if avoid not in alt:
-            alt = tuple(path[:-1]) + (avoid, path[-1])
     intent = Intent(start, middle + (path[-1],), avoid)
-    if excludes(intent, alt):
+    if excludes(intent, alt) and (avoid is None or avoid in alt):
         return intent, tuple(alt)
-    intent = _name_skipped_visit(intent, path, alt)
-    return intent, tuple(alt) if excludes(intent, alt) else ()
+    return intent, counterexample(rng, intent, path, near)
+
+
+def counterexample(rng: random.Random, intent: Intent, path: Sequence[str],
+                   near: Sequence[str]) -> tuple[str, ...]:
+    """A landmark sequence that breaks something the intent asks: it passes the avoided
+    landmark (always, when there is one: nothing else teaches "avoid"), or else, chosen at
+    random, starts elsewhere or skips a named visit. Empty when the intent asks only to reach
+    the goal (every path there fits: there is nothing to exclude)."""
+    if intent.avoid is not None:
+        return tuple(path[:-1]) + (intent.avoid, path[-1])
+    options = []
+    if intent.start is not None and near:
+        options.append((near[0],) + tuple(path[1:]))
+    options += [tuple(n for n in path if n != visit) for visit in intent.waypoints[:-1]]
+    return rng.choice(options) if options else ()
 
 
 def excludes(intent: Intent, alt: Sequence[str]) -> bool:
-    """Whether the alternative path violates the intent's formula."""
-    return not ltl.accepts(intent.formula(), trace(alt))
-
-
-def _name_skipped_visit(intent: Intent, path: Sequence[str], alt: Sequence[str]) -> Intent:
-    """Also name the first visited landmark that the alternative skips (if there is one)."""
-    skipped = [n for n in path[1:-1] if n not in alt][:1]
-    named = set(intent.waypoints) | set(skipped)
-    return Intent(intent.start, tuple(n for n in path[1:-1] if n in named) + (path[-1],),
-                  intent.avoid)
+    """Whether the (non-empty) alternative path violates the intent's formula."""
+    return bool(alt) and not ltl.accepts(intent.formula(), trace(alt))
 
 
 # --------------------------------------------------------------------------- phrasing
