@@ -65,8 +65,10 @@ def parse_result(instruction_id: str, instruction: str, candidates: Sequence,
 
 
 def error_result(instruction_id: str, instruction: str, message: str) -> dict:
-    """The result for an instruction that could not be parsed."""
-    return {"id": instruction_id, "instruction": instruction, "postfix": None, "infix": None,
+    """The result for an instruction that could not be parsed (its text echoed at most
+    MAX_INSTRUCTION_CHARS long, so an oversized input is not sent back whole)."""
+    return {"id": instruction_id, "instruction": instruction[:MAX_INSTRUCTION_CHARS],
+            "postfix": None, "infix": None,
             "score": None, "nbest": [], "landmarks": [], "readback": None, "error": message}
 
 
