@@ -101,8 +101,7 @@ def _report(out: _Printer, reports: list) -> None:
 def _fly(args: argparse.Namespace, mission: Mission, out: _Printer) -> None:
     vehicle = _vehicle(args, out)
     try:
-        _report(out, vehicle.fly(mission, speed=args.speed,
-                                 attempts=args.attempts))
+        _report(out, vehicle.fly(mission, speed=args.speed, attempts=args.attempts))
         out("started", f"mission of {len(mission.items)} items started", total=len(mission.items))
         deadline = time.monotonic() + args.timeout
         announced = 0

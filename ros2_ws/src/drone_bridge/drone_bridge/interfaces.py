@@ -2,7 +2,8 @@
 
 Published (std_msgs/String, JSON objects):
 
-`/drone/status`, at 2 Hz and on every link change:
+`/drone/status`, at 5 Hz (as are /drone/fix, NavSatFix, and /drone/pose, PoseStamped in
+"map", once the vehicle has a position):
     link          "connecting" | "connected" | "lost"
     address       the MAVLink address (pymavlink syntax)
     system_id     the vehicle's MAVLink system id (0 until one answered)

@@ -31,7 +31,8 @@ from drone_bridge import interfaces
 from drone_bridge.mission import (END_ACTIONS, Mission, MissionFormatError, mission_from_path,
                                   save_plan)
 from drone_bridge.mission_protocol import MissionError, Timing
-from drone_bridge.vehicle import CommandRefused, LinkLost, Vehicle, VehicleError
+from drone_bridge.vehicle import (CommandRefused, LinkLost, MissionStopped, Vehicle,
+                                  VehicleError)
 from osm_map_server.environment import Environment, MapError
 from osm_map_server.interfaces import (GRAPH_TOPIC, LATCHED_QOS, MAP_FRAME, PayloadError,
                                        environment_from_json)
@@ -160,14 +161,13 @@ class MissionRunner(threading.Thread):
         with self._lock:
             if self._state != "flying" or self._job is None:
                 return
-            if vehicle.mission_done(self._job.mission):
-                self._state = "done"
-                self.log(f"mission {self._job.mission_id} done")
-            elif not vehicle.telemetry.armed:  # landed, rebooted or disarmed by someone else
-                self._state = "failed"
-                self._error = (f"vehicle disarmed at item {vehicle.telemetry.mission_current} "
-                               f"before the mission finished")
-                self.log(f"mission {self._job.mission_id}: {self._error}")
+            try:
+                if vehicle.mission_done(self._job.mission):
+                    self._state = "done"
+                    self.log(f"mission {self._job.mission_id} done")
+            except MissionStopped as exc:  # landed, rebooted or disarmed by someone else
+                self._state, self._error = "failed", str(exc)
+                self.log(f"mission {self._job.mission_id}: {exc}")
 
     def _reconnect(self) -> None:
         """(Re)open the link: "connecting" until the first heartbeat ever, "lost" after."""

@@ -38,6 +38,10 @@ class CommandRefused(VehicleError):
     """A COMMAND_ACK other than ACCEPTED (with the vehicle's latest STATUSTEXT as the reason)."""
 
 
+class MissionStopped(VehicleError):
+    """The vehicle disarmed (landed, failsafe, reboot) before the mission was done."""
+
+
 class FlightTimeout(VehicleError):
     """The vehicle did not reach a state (position, armed, altitude, mode) in time."""
 
@@ -228,11 +232,17 @@ class Vehicle:
         self._progress_last_seq = mission.last_seq if mission else None
 
     def mission_done(self, mission: Mission) -> bool:
-        """Every item reached, or the last waypoint done and the vehicle back on the ground."""
+        """True once every item is reached (or the last waypoint is and the vehicle is back on
+        the ground); False while it flies. MissionStopped if it disarmed before that."""
         reached = self.telemetry.reached
         if reached and reached[-1] >= mission.last_seq:
             return True
-        return bool(reached) and reached[-1] >= mission.last_seq - 1 and not self.telemetry.armed
+        if self.telemetry.armed:
+            return False
+        if reached and reached[-1] >= mission.last_seq - 1:
+            return True
+        raise MissionStopped(f"vehicle disarmed at item {self.telemetry.mission_current} "
+                             f"before the mission finished{self._reason()}")
 
     # ---- commands ----
     def command(self, command: int, *params: float, timeout: float | None = None) -> int:
