@@ -49,10 +49,12 @@ def summary(loss: float, size: int, kind: str, reports: list) -> str:
             f"  ({len(times)} runs)")
 
 
-def bench_loss(loss: float, sizes: list[int], runs: int, seed: int) -> list[str]:
+def bench_loss(loss: float, sizes: list[int], runs: int, seed: int,
+               vehicle_item_timeout: float) -> list[str]:
     port = free_udp_port()
     sitl = subprocess.Popen([str(SITL), "--address", f"udpin:127.0.0.1:{port}", "--loss",
-                             str(loss), "--seed", str(seed)], stdout=subprocess.DEVNULL,
+                             str(loss), "--seed", str(seed), "--item-timeout",
+                             str(vehicle_item_timeout)], stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
     lines = []
     try:
@@ -84,10 +86,13 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=5)
     parser.add_argument("--loss", type=float, nargs="+", default=[0.0, 0.2])
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--vehicle-item-timeout", type=float, default=0.25,
+                        help="the SITL's own re-request timer, s (ArduPilot's is 1.0)")
     args = parser.parse_args()
     started = time.monotonic()
     for loss in args.loss:
-        for line in bench_loss(loss, args.sizes, args.runs, args.seed):
+        for line in bench_loss(loss, args.sizes, args.runs, args.seed,
+                               args.vehicle_item_timeout):
             print(line, flush=True)
     print(f"total {time.monotonic() - started:.1f} s")
 
