@@ -173,8 +173,8 @@ class LastMentionParser:
     """Reference parser: ``at_<landmark named last> F``, then the earlier-named ones."""
 
     def __init__(self, landmarks: Sequence[dict]):
-        self.landmarks = [{"id": lm["id"], "name": lm["name"], "proposition": proposition(lm["name"])}
-                          for lm in landmarks]
+        self.landmarks = [{"id": lm["id"], "name": lm["name"],
+                           "proposition": proposition(lm["name"])} for lm in landmarks]
         self.matcher = LandmarkMatcher({lm["proposition"]: [lm["name"]] for lm in self.landmarks})
 
     def parse(self, utterance: str, beam: int = DEFAULT_NBEST) -> list[Candidate]:

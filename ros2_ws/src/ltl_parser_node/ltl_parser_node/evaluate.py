@@ -10,12 +10,13 @@ named last as the goal: the floor any trained parser should clear.
 Each row: parse the utterance, plan the best candidate with ``ltl_planner_node.planner.plan``
 from the cell of the trajectory's first landmark, and score the plan's landmark sequence against
 the trajectory's (``metrics``). A parse or plan failure scores as wrong and is counted, never
-skipped. By default only the top candidate is planned, as the running system does (the parser
-node publishes its best formula); with ``--fallback`` a row whose best candidate cannot be
-planned takes the next candidate of the n-best that can. ``--split dev`` scores only the fixed development split of ``data.split_by_trajectory``,
-which is how dev numbers are reported without copying data. ``--all`` runs every city folder
-of DATA_DIR (with ``--model``, the model MODELS_DIR/<city>) and prints the figures in the shape
-of the paper's Table IV beside the paper's own. ``--rows`` adds each row's outcome to the JSON.
+skipped. By default only the top candidate is planned, as the running system does (the parser node
+publishes its best formula); with ``--fallback`` a row whose best candidate cannot be planned takes
+the next candidate of the n-best that can. ``--split dev`` scores only the fixed development split
+of ``data.split_by_trajectory``, which is how dev numbers are reported without copying data.
+``--all`` runs every city folder of DATA_DIR (with ``--model``, the model MODELS_DIR/<city>) and
+prints the figures in the shape of the paper's Table IV beside the paper's own. ``--rows`` adds
+each row's outcome to the JSON.
 """
 from __future__ import annotations
 

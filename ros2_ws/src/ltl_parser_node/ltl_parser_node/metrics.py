@@ -42,7 +42,8 @@ def edit_distance(a: Sequence[str], b: Sequence[str]) -> int:
     return previous[-1]
 
 
-def landmark_precision_recall(predicted: Sequence[str], truth: Sequence[str]) -> tuple[float, float]:
+def landmark_precision_recall(predicted: Sequence[str],
+                              truth: Sequence[str]) -> tuple[float, float]:
     """Multiset precision and recall of the predicted landmarks; 0 for an empty side."""
     common = sum((Counter(predicted) & Counter(truth)).values())
     precision = common / len(predicted) if predicted else 0.0
