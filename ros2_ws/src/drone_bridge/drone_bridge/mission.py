@@ -111,6 +111,14 @@ class Mission:
         return self.items[-1].seq
 
     @property
+    def first_seq_after_takeoff(self) -> int:
+        """Where a vehicle already in the air starts: past item 0 (home) and any NAV_TAKEOFF."""
+        for item in self.items[1:]:
+            if item.command != MAV_CMD_NAV_TAKEOFF:
+                return item.seq
+        return 1
+
+    @property
     def takeoff_altitude(self) -> float:
         """The NAV_TAKEOFF altitude, else the highest item (a .plan without a take-off)."""
         for item in self.items[1:]:

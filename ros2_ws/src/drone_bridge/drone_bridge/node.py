@@ -2,8 +2,9 @@
 
 /plan/path (+ the /plan/result with the same stamp, + the latched /map/graph origin) becomes a
 mission that is uploaded, verified and flown; a newer plan replaces the running one (GUIDED
-hold, re-upload, set current 1, AUTO). All MAVLink I/O runs in one background thread (the
-MissionRunner), so the ROS executor never blocks; the ROS side only reads its snapshots.
+hold, re-upload, set current past the take-off, AUTO). All MAVLink I/O runs in one background
+thread (the MissionRunner), so the ROS executor never blocks; the ROS side only reads its
+snapshots.
 Link loss, refused commands and failed uploads are published, never raised: the runner
 reconnects by itself.
 """

@@ -335,7 +335,8 @@ class Vehicle:
 
         On the ground: wait for a position, GUIDED, upload, arm, take off, AUTO. Already
         flying (a plan replacing the running one): GUIDED first so the vehicle holds position
-        while the mission changes, upload, set current item 1, AUTO. GUIDED before the
+        while the mission changes, upload, set current to the first item after the take-off,
+        AUTO. GUIDED before the
         upload also times the link, so the upload retransmits early from its first message.
         Calls on_stage("starting") once the mission is on the vehicle. Returns the transfer
         reports."""
@@ -346,7 +347,8 @@ class Vehicle:
             self.wait_position(arm_timeout)  # ArduCopter enters GUIDED only with a position
         self.set_mode("GUIDED")
         reports = self.mission.upload_verified(mission.items, attempts=attempts)
-        self.mission.set_current(1)
+        # In the air there is nothing to take off to: start at the first item after it.
+        self.mission.set_current(mission.first_seq_after_takeoff if flying else 1)
         on_stage("starting")
         if not flying:
             self.arm(arm_timeout)
