@@ -3,7 +3,9 @@
     .venv/bin/python bench/bench_parser.py [--model models/cambridge] [--city-dir DIR] [--beam 20]
 
 Times `SemanticParser.parse` on the city's dev-split instructions (unseen in training), after a
-short warm-up, and prints p50 / p90 / p99 / mean milliseconds per instruction.
+short warm-up, and prints p50 / p90 / p99 / mean milliseconds per instruction: wall-clock, and
+the process's CPU time (what one core spends, unaffected by other jobs taking the CPU on a
+shared machine).
 """
 from __future__ import annotations
 
@@ -36,16 +38,18 @@ def main() -> None:
     texts = [ex.utterance for ex in dev][:args.limit]
     for text in texts[:20]:
         parser.parse(text, beam=args.beam)
-    times = []
+    wall, cpu = [], []
     for text in texts:
-        start = time.perf_counter()
+        start, start_cpu = time.perf_counter(), time.process_time()
         parser.parse(text, beam=args.beam)
-        times.append((time.perf_counter() - start) * 1000.0)
-    times.sort()
-    pick = lambda q: times[min(len(times) - 1, int(q * len(times)))]
-    print(f"{args.model}: {len(times)} dev instructions, beam {args.beam}, 1 thread")
-    print(f"parse latency ms: p50 {statistics.median(times):.2f}  p90 {pick(0.9):.2f}  "
-          f"p99 {pick(0.99):.2f}  mean {statistics.fmean(times):.2f}")
+        cpu.append((time.process_time() - start_cpu) * 1000.0)
+        wall.append((time.perf_counter() - start) * 1000.0)
+    print(f"{args.model}: {len(texts)} dev instructions, beam {args.beam}, 1 thread")
+    for label, times in (("wall", wall), ("cpu", cpu)):
+        times.sort()
+        pick = lambda q: times[min(len(times) - 1, int(q * len(times)))]
+        print(f"parse latency ms ({label}): p50 {statistics.median(times):.2f}  "
+              f"p90 {pick(0.9):.2f}  p99 {pick(0.99):.2f}  mean {statistics.fmean(times):.2f}")
 
 
 if __name__ == "__main__":

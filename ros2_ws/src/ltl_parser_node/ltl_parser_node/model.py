@@ -196,6 +196,72 @@ class Seq2Seq(nn.Module):
         return torch.log_softmax(logits, dim=-1)
 
 
+class StepScorer:
+    """`Seq2Seq.log_probs` for one instruction in NumPy, for fast beam search.
+
+    Every linear layer that reads the decoder's control vector is split by input block, so the
+    embeddings of the history tokens, the depth and the copied encoder state become lookup
+    tables computed once per instruction; a decoder step is then a handful of small gathers and
+    matrix products (about 20x faster than the same maths as torch calls on tiny tensors).
+    """
+
+    def __init__(self, net: Seq2Seq, states: torch.Tensor, mentions: torch.Tensor):
+        c = net.config
+        f = lambda t: t.detach().numpy().astype(np.float64)
+        h_ext = f(states)  # (T+1, D), last row zeros
+        enc = h_ext[:-1]
+        k, td, dd = c.history, c.token_dim, c.depth_dim
+        tok, dep = f(net.token_embedding.weight), f(net.depth_embedding.weight)
+        wq, wh = f(net.attention_query.weight), f(net.hidden.weight)
+        blocks = [slice(i * td, (i + 1) * td) for i in range(k)]
+        dep_cols, copy_cols = slice(k * td, k * td + dd), slice(k * td + dd, wq.shape[1])
+        self.q_tokens = [tok @ wq[:, b].T for b in blocks]
+        self.q_depth = dep @ wq[:, dep_cols].T
+        self.q_copy = h_ext @ wq[:, copy_cols].T + f(net.attention_query.bias)
+        self.h_tokens = [tok @ wh[:, b].T for b in blocks]
+        self.h_depth = dep @ wh[:, dep_cols].T
+        self.h_copy = h_ext @ wh[:, copy_cols].T + f(net.hidden.bias)
+        self.h_context = enc @ wh[:, wq.shape[1]:].T  # (T, hidden)
+        self.enc_t = enc.T
+        self.w_out, self.b_out = f(net.output.weight).T, f(net.output.bias)
+        self.w_pointer = f(net.pointer_query.weight).T @ enc.T  # (hidden, T)
+        self.b_pointer = f(net.pointer_query.bias) @ enc.T
+        self.bonus = float(net.emitted_bonus)
+        self.mentions = mentions.numpy().astype(np.float64)  # (P, T)
+        self.first = net.n_outputs - net.n_propositions
+        self.max_depth = c.max_depth
+        self.copy_base = np.full(net.n_propositions, float(net.unmentioned_score))
+        self.mentioned = np.flatnonzero(self.mentions.any(axis=1))
+        self.log_mask = np.where(self.mentions[self.mentioned] > 0, 0.0, -np.inf)  # (M, T)
+
+    def __call__(self, history: np.ndarray, depth: np.ndarray, copy: np.ndarray,
+                 emitted: np.ndarray, allowed: np.ndarray) -> np.ndarray:
+        """(B, V) next-token log-probabilities; inputs as for `Seq2Seq.log_probs`, batch (B,)."""
+        depth = np.minimum(depth, self.max_depth)
+        q = self.q_depth[depth] + self.q_copy[copy]
+        pre = self.h_depth[depth] + self.h_copy[copy]
+        for i in range(history.shape[1]):
+            q += self.q_tokens[i][history[:, i]]
+            pre += self.h_tokens[i][history[:, i]]
+        scores = q @ self.enc_t
+        attention = np.exp(scores - scores.max(axis=1, keepdims=True))
+        attention /= attention.sum(axis=1, keepdims=True)
+        hidden = np.tanh(pre + attention @ self.h_context)
+        logits = hidden @ self.w_out + self.b_out
+        pointer = hidden @ self.w_pointer + self.b_pointer
+        pointer += self.bonus * np.minimum(emitted @ self.mentions, 1.0)
+        copy_scores = np.tile(self.copy_base, (len(depth), 1))
+        if len(self.mentioned):
+            part = pointer[:, None, :] + self.log_mask  # (B, M, T)
+            top = part.max(axis=2, keepdims=True)
+            copy_scores[:, self.mentioned] = (top + np.log(np.exp(part - top).sum(
+                axis=2, keepdims=True)))[..., 0]
+        logits[:, self.first:] += copy_scores
+        logits = np.where(allowed, logits, -np.inf)
+        top = logits.max(axis=1, keepdims=True)
+        return logits - top - np.log(np.exp(logits - top).sum(axis=1, keepdims=True))
+
+
 class SemanticParser:
     """English -> postfix LTL for one environment: vocabulary, network and decoding."""
 
@@ -213,6 +279,7 @@ class SemanticParser:
         self._change = [0 if k is None else {ltl.OPERAND: 1, ltl.UNARY_OP: 0, ltl.BINARY_OP: -1}[k]
                         for k in kinds]
         self._allowed = lru_cache(maxsize=None)(self._allowed_uncached)
+        self._allowed_array = lru_cache(maxsize=None)(lambda d, n: self._allowed(d, n).numpy())
 
     # ------------------------------------------------------------------ input and grammar
 
@@ -292,18 +359,33 @@ class SemanticParser:
         picked = lp.gather(1, torch.tensor(targets).unsqueeze(1)).squeeze(1)
         return torch.zeros(len(sequences)).index_add(0, torch.tensor(owner), picked)
 
+    def _numpy_step_inputs(self, states: Sequence[DecoderState], t: int):
+        """NumPy batch inputs for `StepScorer` after each given prefix."""
+        k, first = self.config.history, self.vocab.first_proposition
+        history = np.array([([self._bos] * k + list(s.tokens))[-k:] for s in states])
+        emitted = np.zeros((len(states), len(self.vocab.propositions)))
+        for row, s in enumerate(states):
+            for tok in s.emitted:
+                emitted[row, tok - first] = 1.0
+        return (history, np.array([s.depth for s in states]),
+                np.array([s.copy_position if s.copy_position >= 0 else t for s in states]),
+                emitted, np.stack([self._allowed_array(s.depth, len(s.tokens)) for s in states]))
+
     def beam_search(self, inp: EncodedInput, beam: int = 20, epsilon: float = 0.0,
                     rng: np.random.Generator | None = None) -> list[Candidate]:
         """Best complete formulas by log-probability. With epsilon > 0 (training), each beam
         slot is, with that probability, filled by a random allowed expansion instead of the next
-        best one (Guu et al.'s randomised beam search)."""
-        states = self.network.encode(inp.word_ids, inp.flags)
+        best one (Guu et al.'s randomised beam search). Runs without autograd, in NumPy."""
+        with torch.no_grad():
+            scorer = StepScorer(self.network, self.network.encode(inp.word_ids, inp.flags),
+                                inp.mentions)
+        t = inp.word_ids.shape[0]
         alive: list[tuple[float, DecoderState]] = [(0.0, DecoderState())]
         finished: list[tuple[float, tuple[int, ...]]] = []
         for _ in range(self.config.max_tokens + 1):
             prefixes = [s for _, s in alive]
-            lp = self.network.log_probs(states, inp.mentions, *self._step_inputs(prefixes, inp))
-            total = (torch.tensor([score for score, _ in alive]).unsqueeze(1) + lp).numpy()
+            lp = scorer(*self._numpy_step_inputs(prefixes, t))
+            total = np.array([score for score, _ in alive])[:, None] + lp
             picks = _select(total.ravel(), beam, epsilon, rng)
             width = total.shape[1]
             next_alive = []
