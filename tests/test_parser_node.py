@@ -129,3 +129,15 @@ def test_without_a_model_every_instruction_gets_the_reason(spawn, ros_node, para
         assert reason in result["error"], result
     assert client.tasks == []
     assert proc.popen.poll() is None, proc.output()
+
+
+def test_default_model_is_the_environments_in_models(spawn, ros_node) -> None:
+    """Without model_dir the node loads models/<environment>: the committed Helsinki parser."""
+    proc = start_parser(spawn, "environment:=helsinki")
+    client = Client(ros_node)
+    client.wait_for_parser(proc)
+    result = client.ask(envelope("trained-1", "Fly to the Porthania please."), "trained-1")
+    assert result["error"] is None, result
+    assert "Porthania" in result["landmarks"] and "Porthania" in result["readback"]
+    spin_until(ros_node, lambda: client.tasks, 10, "the task")
+    assert client.tasks == [result["postfix"]]
