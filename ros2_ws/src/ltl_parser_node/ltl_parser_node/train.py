@@ -12,9 +12,10 @@ Weak signals (each can be switched off, see `SIGNALS`), none of which uses an LT
 - trace:   the trajectory's landmark trace [{at_a}, {at_b}, ...] satisfies the formula (the paper);
 - alt:     the alternative path annotators were told to exclude does not satisfy it;
 - prefix:  no proper prefix of the trace satisfies it (the task ends where the trajectory does);
-- planner: the planner's path for the formula from the trajectory's start ends at its goal
-           (reward 1 / (1 + edit distance) between the planned and true landmark sequences);
+- planner: the planner's path for the formula from the trajectory's start ends at its goal;
+           each edit between the planned and the true landmark sequence halves the reward;
 - mention: each proposition the instruction does not mention halves the reward;
+- cover:   each landmark the instruction mentions but the formula leaves out halves it;
 - proposals: besides the beam, candidates are proposed from the mentioned landmarks: "visit them
   in this order" formulas for their orderings (a search aid: they still have to earn reward).
 
@@ -46,8 +47,8 @@ from ltl_parser_node.metrics import edit_distance
 from ltl_parser_node.model import EncodedInput, ModelConfig, SemanticParser, Vocabulary
 from osm_map_server.environment import Environment, load_environment
 
-SIGNALS = ("trace", "alt", "prefix", "planner", "mention", "proposals")
-DEFAULT_SIGNALS = ("trace", "prefix", "planner", "mention", "proposals")
+SIGNALS = ("trace", "alt", "prefix", "planner", "mention", "cover", "proposals")
+DEFAULT_SIGNALS = ("trace", "prefix", "planner", "mention", "cover", "proposals")
 """All but alt: most alternative paths only add a detour landmark, so excluding them rejects
 every plain ordered-visit formula, and instructions rarely say what to avoid (see the report)."""
 MAX_PERMUTED = 4
@@ -64,7 +65,7 @@ class TrainConfig:
     lr: float = 1e-3
     beam: int = 20
     epsilon: float = 0.1
-    beta: float = 1.0
+    beta: float = 0.0
     memory: bool = True
     signals: tuple[str, ...] = DEFAULT_SIGNALS
     seed: int = 0
@@ -140,9 +141,11 @@ class Rewarder:
             planned = self.planned_landmarks(self.task.start_cell(example), postfix)
             if not planned or planned[-1] != truth[-1]:
                 return 0.0
-            reward /= 1.0 + edit_distance(planned, truth)
+            reward *= 0.5 ** edit_distance(planned, truth)
         if "mention" in s:
             reward *= 0.5 ** len(ltl.propositions(formula) - mentioned)
+        if "cover" in s:
+            reward *= 0.5 ** len(mentioned - ltl.propositions(formula))
         return reward
 
 
@@ -158,9 +161,9 @@ def proposals(mentioned: Sequence[str], max_tokens: int) -> list[str]:
     """Ordered-visit formulas over the mentioned landmarks: every ordering of them (up to
     MAX_PERMUTED landmarks; else the mention order and its reverse) and the mention order with
     one landmark left out; anchored at the start or not. Only those within max_tokens."""
-    orders: set[tuple[str, ...]] = set()
     if not mentioned:
         return []
+    orders: set[tuple[str, ...]] = set()
     if len(mentioned) <= MAX_PERMUTED:
         orders.update(itertools.permutations(mentioned))
     else:
