@@ -12,6 +12,7 @@ from ltl_parser_node.interfaces import (InstructionError, InstructionService, ch
                                         read_instruction, result_from_json, result_to_json)
 from ltl_planner_node import ltl
 from osm_map_server.environment import load_environment
+from ros_graph import ROOT
 from test_parser_node import build_tiny_model
 
 
@@ -126,3 +127,17 @@ def test_command_line_without_a_model(tmp_path, capsys) -> None:
 def test_environment_names_include_aliases(env) -> None:
     table = environment_landmarks(env)
     assert "Helsingin yliopisto" in table["at_university_of_helsinki"]
+
+
+def test_mentions_reach_the_parser_under_its_names(service) -> None:
+    from ltl_parser_node.interfaces import canonical_mentions
+    text = canonical_mentions("Fly to Helsingin yliopisto, then the curtain; avoid Porthannia!",
+                              service.matcher, {"at_university_of_helsinki": "University of "
+                                                "Helsinki", "at_porthania": "Porthania"})
+    assert text == "fly to University of Helsinki then the curtain avoid Porthania"
+
+
+def test_the_committed_helsinki_model_grounds_local_names(env) -> None:
+    trained = InstructionService.load(ROOT / "models" / "helsinki", env)
+    result = trained.answer("Fly to the Kansalliskirjasto please")
+    assert result["error"] is None and result["landmarks"] == ["The National Library of Finland"]

@@ -181,6 +181,21 @@ def merge_landmarks(*tables: Mapping[str, Sequence[str]]) -> dict[str, list[str]
     return merged
 
 
+def canonical_mentions(text: str, matcher: LandmarkMatcher, names: Mapping[str, str]) -> str:
+    """The instruction's words with every landmark mention replaced by the landmark's name, so
+    that a parser that learnt only the names (not the local names, partial names or typos the
+    environment's matcher reads) still grounds them. Parsers read lower-case words only, so
+    nothing they use is lost."""
+    ws = words(text)
+    out: list[str] = []
+    position = 0
+    for mention in matcher.find(ws):
+        out += ws[position:mention.start]
+        out.append(names.get(mention.proposition, " ".join(ws[mention.start:mention.end])))
+        position = mention.end
+    return " ".join(out + ws[position:])
+
+
 def mentioned_landmarks(text: str, matcher: LandmarkMatcher) -> list[str]:
     """Propositions of the landmarks the text names (any case, articles, small typos, partial
     names), in order of first mention."""
@@ -194,7 +209,8 @@ class InstructionService:
 
     Holds the parser, or the reason there is none (then every answer is that error), and the
     landmark names ({proposition: [name, alias, ...]}): the first name is used for read-back and
-    grounding, all of them to check that an instruction mentions a known landmark at all.
+    grounding, all of them to check that an instruction mentions a known landmark at all and to
+    hand the parser each mention under the name it was trained on.
     """
 
     def __init__(self, parser: Parser | None, landmarks: Mapping[str, Sequence[str]], *,
@@ -207,6 +223,9 @@ class InstructionService:
         self.parser = parser
         self.names = {p: names[0] for p, names in landmarks.items() if names}
         self.matcher = LandmarkMatcher(landmarks)
+        self.parser_names = {p: names[0] for p, names in
+                             (parser_landmarks(parser) if parser is not None else {}).items()
+                             if names}
         self.beam = beam
         self.max_chars = max_chars
         self.load_error = load_error
@@ -260,7 +279,9 @@ class InstructionService:
             known = ", ".join(sorted(self.names.values()))
             raise InstructionError(f"no known landmark mentioned (known landmarks: {known})")
         try:
-            candidates = self.parser.parse(text, **self._parse_options)
+            candidates = self.parser.parse(canonical_mentions(text, self.matcher,
+                                                              self.parser_names),
+                                           **self._parse_options)
         except Exception as exc:  # a parser bug must cost one answer, not the node
             raise InstructionError(f"the parser failed on this instruction: {exc!r}") from exc
         if not candidates:
