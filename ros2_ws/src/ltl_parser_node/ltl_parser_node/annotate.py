@@ -93,7 +93,7 @@ TEMPLATES: dict[str, TemplateSet] = {
 }
 
 _COMPASS = ("east", "northeast", "north", "northwest", "west", "southwest", "south", "southeast")
-P_START, P_MIDDLE, P_AVOID, P_REVERSAL = 0.5, 0.5, 0.3, 0.35
+P_START, P_MIDDLE, P_AVOID, P_AVOID_FIRST, P_REVERSAL = 0.5, 0.5, 0.3, 0.4, 0.35
 P_HEADING, P_ALIAS, P_ARTICLE, P_NAME_CASE, P_LOWER, P_TYPO = 0.35, 0.3, 0.35, 0.1, 0.1, 0.1
 _NEAR_CANDIDATES = 3  # avoid one of the few landmarks nearest the trajectory
 
@@ -196,7 +196,7 @@ class Phraser:
     def utterance(self, rng: random.Random, intent: Intent) -> str:
         t = self.t
         parts = [rng.choice(t.openers)]
-        avoid_first = intent.avoid is not None and rng.random() < 0.4
+        avoid_first = intent.avoid is not None and rng.random() < P_AVOID_FIRST
         if avoid_first:
             parts.append(rng.choice(t.avoids_before).format(x=self.name(rng, intent.avoid)))
         if intent.start is not None:
