@@ -193,3 +193,23 @@ def test_bad_input_gives_one_clear_map_error(tmp_path) -> None:
     for args, kwargs, message in cases:
         with pytest.raises(MapError, match=message):
             load_environment(*args, **kwargs)
+
+
+def test_landmark_list_for_a_registered_environment_is_that_environment(tmp_path) -> None:
+    helsinki = load_environment("helsinki")
+    listed = [{"id": 10 + i, "name": lm.name, "lat": lm.lat, "lon": lm.lon,
+               "aliases": list(lm.aliases)} for i, lm in enumerate(helsinki.landmarks)]
+    path = tmp_path / "landmarks.json"
+    path.write_text(json.dumps({"city": "helsinki", "env": "helsinki", "landmarks": listed}))
+    env = load_environment(str(path))
+    assert len(env.graph) == len(helsinki.graph) and env.home_cell == helsinki.home_cell
+    assert env.landmark("10").name == helsinki.landmarks[0].name
+    assert env.landmark("10").cell == helsinki.landmarks[0].cell
+
+
+def test_landmark_list_aliases_are_read(tmp_path) -> None:
+    path = tmp_path / "landmarks.json"
+    path.write_text(json.dumps({"landmarks": [
+        {"id": 0, "name": "Ateneum", "lat": 60.1700, "lon": 24.9440, "aliases": ["Taidemuseo"]},
+        {"id": 1, "name": "Kinopalatsi", "lat": 60.1711, "lon": 24.9462}]}))
+    assert load_environment(str(path)).landmark("taidemuseo").name == "Ateneum"

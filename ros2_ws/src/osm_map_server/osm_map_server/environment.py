@@ -8,7 +8,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from importlib import resources
 from pathlib import Path
@@ -260,13 +260,17 @@ def _read_landmark_list(path: Path) -> tuple[str | None, list[_Place]]:
         if not ok:
             raise MapError(f"{path}: landmark {i} needs 'name' (text), 'lat', 'lon' (numbers) "
                            f"and an integer 'id', got {item!r}")
-        places.append(_Place(item["name"], (), float(item["lat"]), float(item["lon"]),
+        aliases = tuple(a for a in item.get("aliases", ()) if isinstance(a, str))
+        places.append(_Place(item["name"], aliases, float(item["lat"]), float(item["lon"]),
                              int(item.get("id", i))))
     return data.get("city"), places
 
 
 def _landmark_list_environment(name: str, path: Path, params: dict[str, Any]) -> Environment:
     city, places = _read_landmark_list(path)
+    named = json.loads(path.read_text()).get("env")
+    if isinstance(named, str):
+        return _listed_in(load_environment(named), places, path)
     if name == "landmarks" and city:
         name = str(city)
     if len(places) < 2:
@@ -283,6 +287,20 @@ def _landmark_list_environment(name: str, path: Path, params: dict[str, Any]) ->
         pad = float(params["padding"])
         region = shapely.box(*(enu.min(axis=0) - pad), *(enu.max(axis=0) + pad))
     return _build(name, center, places, region, params, source=None)
+
+
+def _listed_in(env: Environment, places: list[_Place], path: Path) -> Environment:
+    """A landmark list written for a registered environment ("env": NAME, as the Helsinki
+    annotator writes) is that environment, its landmarks numbered by the list's ids, so that
+    training, evaluation and the running nodes all plan on the same cells."""
+    ids = {}
+    for place in places:
+        try:
+            ids[env.landmark(place.name).proposition] = place.source_id
+        except KeyError as err:
+            raise MapError(f"{path}: {err.args[0]}") from None
+    env.landmarks = [replace(lm, source_id=ids.get(lm.proposition)) for lm in env.landmarks]
+    return env
 
 
 def _build(name: str, center: tuple[float, float], places: list[_Place],
