@@ -39,7 +39,7 @@ def test_mission_from_path_layout_and_landmark_waypoints() -> None:
     assert all(item.z == 25.0 for item in flown[:-1]) and flown[-1].z == 0.0
     # the collinear (50, 0) stays because it is a landmark; it is item 3
     assert mission.landmarks == {3: "Kresge"}
-    assert mission.takeoff_altitude == 25.0
+    assert mission.takeoff_altitude == 25.0 and mission.first_seq_after_takeoff == 2
     rtl = m.mission_from_path(points, FRAME, 25.0, "rtl")
     assert rtl.items[-1].command == m.MAV_CMD_NAV_RETURN_TO_LAUNCH
     assert len(rtl.items) == 2 + 3 + 1  # (50, 0) thinned away without a landmark

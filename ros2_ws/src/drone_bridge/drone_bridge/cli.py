@@ -106,13 +106,14 @@ def _fly(args: argparse.Namespace, mission: Mission, out: _Printer) -> None:
         deadline = time.monotonic() + args.timeout
         announced = 0
         while True:
+            done = vehicle.mission_done(mission)  # may complete the reached list
             for seq in vehicle.telemetry.reached[announced:]:
                 item = mission.items[seq]
                 out("reached", f"reached item {seq}/{mission.last_seq} {item.name} "
                     f"{item.lat:.7f},{item.lon:.7f}", seq=seq, command=item.name,
                     lat=item.lat, lon=item.lon)
                 announced += 1
-            if vehicle.mission_done(mission):
+            if done:
                 break
             if time.monotonic() > deadline:
                 raise VehicleError(f"mission not done after {args.timeout:g} s")

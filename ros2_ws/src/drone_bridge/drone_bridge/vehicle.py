@@ -74,7 +74,7 @@ class Telemetry:
     mission_current: int | None = None
     reached: list[int] = field(default_factory=list)
     statustext: collections.deque = field(default_factory=lambda: collections.deque(maxlen=20))
-    last_heartbeat: float = 0.0  # monotonic seconds
+    last_heard: float = 0.0  # monotonic seconds of the latest message from the vehicle
 
     @property
     def has_position(self) -> bool:
@@ -108,13 +108,16 @@ class Vehicle:
         self.connections = 0  # links established so far (reconnects = connections - 1)
         self._last_gcs_heartbeat = 0.0
         self._progress_last_seq: int | None = None  # set while a mission is being flown
+        self._disarmed_at: float | None = None  # when a flown mission's vehicle disarmed
         self.mission: MissionClient | None = None  # once connected
         self.rtt = RttEstimator()  # of this link, shared by commands and mission transfers
 
     # ---- connection ----
     @property
     def link_up(self) -> bool:
-        return (self.conn is not None and time.monotonic() - self.telemetry.last_heartbeat
+        """Heard from the vehicle within the heartbeat timeout: a heartbeat, or any other
+        message (on a lossy link two lost 1 Hz heartbeats alone would read as a dead link)."""
+        return (self.conn is not None and time.monotonic() - self.telemetry.last_heard
                 < self.heartbeat_timeout)
 
     def connect(self, timeout: float) -> None:
@@ -194,8 +197,10 @@ class Vehicle:
         if msg.get_srcSystem() != self.target_system and self.target_system:
             return
         t, kind = self.telemetry, msg.get_type()
+        if self.target_system and msg.get_srcComponent() == self.target_component:
+            t.last_heard = time.monotonic()
         if kind == "HEARTBEAT" and self._is_autopilot(msg):
-            t.last_heartbeat = time.monotonic()
+            t.last_heard = time.monotonic()
             t.armed = bool(msg.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
             t.mode = mavutil.mode_string_v10(msg)
         elif kind == "GLOBAL_POSITION_INT":
@@ -230,6 +235,7 @@ class Vehicle:
         """Start (or stop, with None) recording reached items for this mission."""
         self.telemetry.reached = []
         self._progress_last_seq = mission.last_seq if mission else None
+        self._disarmed_at = None
 
     def mission_done(self, mission: Mission) -> bool:
         """True once every item is reached (or the last waypoint is and the vehicle is back on
@@ -238,9 +244,16 @@ class Vehicle:
         if reached and reached[-1] >= mission.last_seq:
             return True
         if self.telemetry.armed:
+            self._disarmed_at = None
             return False
         if reached and reached[-1] >= mission.last_seq - 1:
+            self._mark_reached(mission.last_seq)  # landed after the last waypoint: LAND/RTL done
             return True
+        # Disarmed early, or the last MISSION_ITEM_REACHED / MISSION_CURRENT was lost: listen
+        # for one heartbeat timeout (they are streamed) before calling the mission stopped.
+        self._disarmed_at = self._disarmed_at or time.monotonic()
+        if time.monotonic() - self._disarmed_at < self.heartbeat_timeout:
+            return False
         raise MissionStopped(f"vehicle disarmed at item {self.telemetry.mission_current} "
                              f"before the mission finished{self._reason()}")
 
@@ -323,7 +336,14 @@ class Vehicle:
 
     def takeoff(self, altitude: float, timeout: float) -> None:
         """MAV_CMD_NAV_TAKEOFF (GUIDED), then wait until 90% of the altitude is reached."""
-        self.command_ok(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, altitude)
+        result = self.command(mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), 0, 0, altitude)
+        if result != mavlink.MAV_RESULT_ACCEPTED:
+            # After a lost ack we resend, and the vehicle refuses the copy ("already flying")
+            # because the first one has it climbing: look before calling it a refusal.
+            self.pump(0.5)
+            if self.telemetry.on_ground and (self.telemetry.alt_rel or 0.0) < 0.2:
+                raise CommandRefused(f"{command_name(mavlink.MAV_CMD_NAV_TAKEOFF)} refused: "
+                                     f"{result_name(result)}{self._reason()}")
         self.wait_for(lambda: (self.telemetry.alt_rel or 0.0) >= 0.9 * altitude, timeout,
                       f"take-off to {altitude:g} m")
 
