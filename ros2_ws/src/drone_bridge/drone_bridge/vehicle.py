@@ -212,7 +212,7 @@ class Vehicle:
         elif kind == "EXTENDED_SYS_STATE":
             t.landed_state = msg.landed_state
         elif kind == "SYS_STATUS":
-            t.battery_remaining = msg.battery_remaining
+            t.battery_remaining = None if msg.battery_remaining < 0 else msg.battery_remaining
         elif kind == "HOME_POSITION":
             t.home = (msg.latitude / 1e7, msg.longitude / 1e7, msg.altitude / 1e3)
         elif kind == "STATUSTEXT":
