@@ -59,6 +59,8 @@ class ModelConfig:
     token_dim: int = 12
     history: int = 4
     depth_dim: int = 8
+    remaining_dim: int = 4
+    max_remaining: int = 4
     max_depth: int = 12
     max_tokens: int = 24
     dropout: float = 0.1
@@ -128,7 +130,8 @@ class EncodedInput:
 @dataclass
 class DecoderState:
     """What the decoder knows about a prefix: its tokens, stack depth, the position of the
-    mention copied last (T for none) and the propositions emitted so far."""
+    mention copied last (T for none) and the propositions emitted so far (from which it also
+    sees how many mentioned landmarks are still to be emitted)."""
 
     tokens: tuple[int, ...] = ()
     depth: int = 0
@@ -151,7 +154,8 @@ class Seq2Seq(nn.Module):
                                bidirectional=True)
         self.token_embedding = nn.Embedding(n_outputs + 1, c.token_dim)  # last row: BOS
         self.depth_embedding = nn.Embedding(c.max_depth + 1, c.depth_dim)
-        control = c.history * c.token_dim + c.depth_dim + state
+        self.remaining_embedding = nn.Embedding(c.max_remaining + 1, c.remaining_dim)
+        control = c.history * c.token_dim + c.depth_dim + c.remaining_dim + state
         self.attention_query = nn.Linear(control, state)
         self.hidden = nn.Linear(control + state, c.decoder_hidden)
         self.output = nn.Linear(c.decoder_hidden, n_outputs)
@@ -178,8 +182,11 @@ class Seq2Seq(nn.Module):
         allowed S+(V,) bool. Returns S+(V,) with -inf on disallowed tokens.
         """
         encoder_states = states[:-1]
+        mentioned = (mentions.sum(-1) > 0).float()
+        remaining = ((1.0 - emitted) @ mentioned).long().clamp(max=self.config.max_remaining)
         control = torch.cat([self.token_embedding(history).flatten(-2),
                              self.depth_embedding(depth.clamp(max=self.config.max_depth)),
+                             self.remaining_embedding(remaining),
                              states[copy_position]], dim=-1)
         attention = torch.softmax(self.attention_query(control) @ encoder_states.T, dim=-1)
         context = attention @ encoder_states
@@ -210,11 +217,16 @@ class StepScorer:
         f = lambda t: t.detach().numpy().astype(np.float64)
         h_ext = f(states)  # (T+1, D), last row zeros
         enc = h_ext[:-1]
-        k, td, dd = c.history, c.token_dim, c.depth_dim
+        k, td, dd, rd = c.history, c.token_dim, c.depth_dim, c.remaining_dim
         tok, dep = f(net.token_embedding.weight), f(net.depth_embedding.weight)
         wq, wh = f(net.attention_query.weight), f(net.hidden.weight)
         blocks = [slice(i * td, (i + 1) * td) for i in range(k)]
-        dep_cols, copy_cols = slice(k * td, k * td + dd), slice(k * td + dd, wq.shape[1])
+        dep_cols = slice(k * td, k * td + dd)
+        rem_cols = slice(k * td + dd, k * td + dd + rd)
+        copy_cols = slice(k * td + dd + rd, wq.shape[1])
+        rem = f(net.remaining_embedding.weight)
+        self.q_remaining, self.h_remaining = rem @ wq[:, rem_cols].T, rem @ wh[:, rem_cols].T
+        self.max_remaining = c.max_remaining
         self.q_tokens = [tok @ wq[:, b].T for b in blocks]
         self.q_depth = dep @ wq[:, dep_cols].T
         self.q_copy = h_ext @ wq[:, copy_cols].T + f(net.attention_query.bias)
@@ -232,14 +244,17 @@ class StepScorer:
         self.max_depth = c.max_depth
         self.copy_base = np.full(net.n_propositions, float(net.unmentioned_score))
         self.mentioned = np.flatnonzero(self.mentions.any(axis=1))
+        self.is_mentioned = self.mentions.any(axis=1).astype(np.float64)
         self.log_mask = np.where(self.mentions[self.mentioned] > 0, 0.0, -np.inf)  # (M, T)
 
     def __call__(self, history: np.ndarray, depth: np.ndarray, copy: np.ndarray,
                  emitted: np.ndarray, allowed: np.ndarray) -> np.ndarray:
         """(B, V) next-token log-probabilities; inputs as for `Seq2Seq.log_probs`, batch (B,)."""
         depth = np.minimum(depth, self.max_depth)
-        q = self.q_depth[depth] + self.q_copy[copy]
-        pre = self.h_depth[depth] + self.h_copy[copy]
+        remaining = np.minimum(((1.0 - emitted) @ self.is_mentioned).astype(int),
+                               self.max_remaining)
+        q = self.q_depth[depth] + self.q_copy[copy] + self.q_remaining[remaining]
+        pre = self.h_depth[depth] + self.h_copy[copy] + self.h_remaining[remaining]
         for i in range(history.shape[1]):
             q += self.q_tokens[i][history[:, i]]
             pre += self.h_tokens[i][history[:, i]]
@@ -439,9 +454,12 @@ class SemanticParser:
         if config.get("kind") != "seq2seq":
             raise ValueError(f"{directory}/{CONFIG_FILE}: kind is {config.get('kind')!r}, "
                              f"not 'seq2seq'")
-        model_config = ModelConfig(**config.get("model", {}))
+        model_config = ModelConfig(**{"remaining_dim": 0, **config.get("model", {})})
         info = {k: v for k, v in config.items() if k not in ("kind", "model")}
         parser = cls(vocab, model_config, info=info)
+        if model_config.remaining_dim == 0:  # saved before the feature existed
+            weights.setdefault("remaining_embedding.weight",
+                               torch.zeros(model_config.max_remaining + 1, 0))
         parser.network.load_state_dict(weights)
         parser.network.eval()
         return parser

@@ -27,7 +27,7 @@ LANDMARK_TOKEN = "<lm>"
 # Words that never identify a landmark on their own (function words, directions, verbs of
 # motion): a name part made only of these is not a usable partial name.
 _STOPWORDS = frozenset("""
-a an the of and or to at in on by for from with into onto past near then go walk fly head turn
+a an the of & or to at in on by for from with into onto past near then go walk fly head turn
 left right north south east west northeast northwest southeast southwest up down straight
 st saint street avenue ave road rd building hall house square center centre park place
 """.split())
@@ -35,12 +35,18 @@ st saint street avenue ave road rd building hall house square center centre park
 _MIN_FUZZY_CHARS = 4
 
 
+_ABBREVIATIONS = {"street": "st", "avenue": "ave", "road": "rd", "saint": "st",
+                  "centre": "center", "theatre": "theater", "and": "&"}
+"""Spellings that name the same thing, reduced to one form so "36th Street" reads "36th St"."""
+
+
 def words(text: str) -> list[str]:
     """Lower-case ASCII words; apostrophes vanish ("Toscanini's" -> "toscaninis"), other
-    punctuation separates ("Busch-Reisinger" -> "busch", "reisinger")."""
+    punctuation separates ("Busch-Reisinger" -> "busch", "reisinger") except "&", which is the
+    word "and"; common abbreviations are expanded to one form ("street" -> "st")."""
     ascii_text = unicodedata.normalize("NFKD", text).encode("ascii", "ignore").decode()
     ascii_text = re.sub(r"['\u2019`]", "", ascii_text.lower())
-    return re.findall(r"[a-z0-9]+", ascii_text)
+    return [_ABBREVIATIONS.get(w, w) for w in re.findall(r"[a-z0-9]+|&", ascii_text)]
 
 
 def allowed_edits(key: str) -> int:
