@@ -41,7 +41,8 @@ class Process:
                                       env=env or dict(os.environ), start_new_session=True)
 
     def output(self) -> str:
-        self._log.flush()
+        if not self._log.closed:
+            self._log.flush()
         return self.log_path.read_text()
 
     def stop(self, timeout: float = 5.0) -> int:
