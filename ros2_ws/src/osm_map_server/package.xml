@@ -16,7 +16,6 @@
   <exec_depend>python3-osmium</exec_depend>
   <exec_depend>python3-shapely</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <exec_depend>ltl_planner_node</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <test_depend>python3-pytest</test_depend>
   <export>

@@ -15,9 +15,11 @@ and an operator node is a tuple ``(op, operand, ...)``. ``&`` and ``|`` are n-ar
 from __future__ import annotations
 
 import re
-import unicodedata
 from functools import lru_cache
 from typing import Iterable, Mapping, Sequence, Union
+
+# Propositions are made from landmark names by the map's naming function (one home for it).
+from osm_map_server.propositions import PROPOSITION_PREFIX, proposition, slug  # noqa: F401
 
 Formula = Union[str, tuple]
 
@@ -27,7 +29,6 @@ UNARY = ("!", "X", "F", "G")
 BINARY = ("&", "|", "U")
 OPERATORS = UNARY + BINARY
 CONSTANTS = {"true": TRUE, "false": FALSE}
-PROPOSITION_PREFIX = "at_"
 _PROPOSITION = re.compile(r"^at_[a-z0-9]+(?:_[a-z0-9]+)*$")
 
 
@@ -42,20 +43,6 @@ class LTLSyntaxError(ValueError):
 
 
 # --------------------------------------------------------------------------- propositions
-
-def slug(name: str) -> str:
-    """Lower-case ASCII words joined by '_': 'Café Pamplona' -> 'cafe_pamplona'."""
-    ascii_name = unicodedata.normalize("NFKD", name).encode("ascii", "ignore").decode()
-    return "_".join(re.findall(r"[a-z0-9]+", ascii_name.lower()))
-
-
-def proposition(name: str) -> str:
-    """The proposition that is true in a landmark's cell: 'at_' + slug(name)."""
-    s = slug(name)
-    if not s:
-        raise ValueError(f"landmark name {name!r} has no letters or digits to make a proposition")
-    return PROPOSITION_PREFIX + s
-
 
 def is_proposition(token: str) -> bool:
     return bool(_PROPOSITION.match(token))

@@ -18,11 +18,11 @@ import networkx as nx
 import numpy as np
 import shapely
 import yaml
-from ltl_planner_node.ltl import proposition
 from scipy.spatial import cKDTree
 
 from osm_map_server.geodesy import LocalFrame
 from osm_map_server.osm import OsmReadError, pick_landmarks, read_osm
+from osm_map_server.propositions import proposition
 from osm_map_server.voronoi import (build_cell_graph, cell_size_to_count, circle_region,
                                     square_region)
 

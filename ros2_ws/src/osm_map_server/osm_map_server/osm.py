@@ -15,7 +15,7 @@ from pathlib import Path
 
 import osmium
 import shapely
-from ltl_planner_node.ltl import slug
+from osm_map_server.propositions import slug
 
 from osm_map_server.geodesy import LocalFrame
 
