@@ -18,12 +18,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-import rclpy
-import rclpy.executors
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path as PathMsg
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from sensor_msgs.msg import NavSatFix, NavSatStatus
 from std_msgs.msg import String
@@ -37,6 +34,7 @@ from drone_bridge.vehicle import (CommandRefused, LinkLost, MissionStopped, Vehi
 from osm_map_server.environment import Environment, MapError
 from osm_map_server.interfaces import (GRAPH_TOPIC, LATCHED_QOS, MAP_FRAME, PayloadError,
                                        environment_from_json)
+from osm_map_server.ros_node import parameter, run_node
 
 LANDMARK_MATCH_M = 1.0  # a path pose this close to a landmark (or its cell centre) is that landmark
 
@@ -225,44 +223,35 @@ def landmark_poses(points: list[tuple[float, float]], env: Environment) -> dict[
     return found
 
 
-def _descriptor(text: str, lo: float | None = None, hi: float | None = None,
-                integer: bool = False, read_only: bool = True) -> ParameterDescriptor:
-    """Connection and timing parameters are read once at start-up, hence read-only; the
-    mission-shaping ones (read_only=False) apply to the next plan."""
-    d = ParameterDescriptor(description=text, read_only=read_only)
-    if lo is not None and integer:
-        d.integer_range = [IntegerRange(from_value=int(lo), to_value=int(hi), step=1)]
-    elif lo is not None:
-        d.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
-    return d
-
-
 PARAMETERS: dict[str, tuple[Any, ParameterDescriptor]] = {
-    "mavlink_address": ("udpout:127.0.0.1:14550", _descriptor(
+    # Connection and timing parameters are read once at start-up, hence read-only; the
+    # mission-shaping ones (read_only=False) apply to the next plan.
+    "mavlink_address": ("udpout:127.0.0.1:14550", parameter(
         "pymavlink address of the vehicle (udpout:HOST:PORT, udpin:..., tcp:HOST:PORT)")),
-    "altitude": (30.0, _descriptor("flight altitude above home, m", 1.0, 500.0,
-                                   read_only=False)),
-    "speed": (5.0, _descriptor("cruise speed, m/s (0 = the vehicle's default)", 0.0, 50.0)),
-    "end_action": ("land", _descriptor("how the mission ends: land | rtl", read_only=False)),
-    "thin_tolerance": (1.0, _descriptor(
+    "altitude": (30.0, parameter("flight altitude above home, m", floats=(1.0, 500.0),
+                                 read_only=False)),
+    "speed": (5.0, parameter("cruise speed, m/s (0 = the vehicle's default)", floats=(0.0, 50.0))),
+    "end_action": ("land", parameter("how the mission ends: land | rtl", read_only=False)),
+    "thin_tolerance": (1.0, parameter(
         "drop path points closer than this to the straight line through their neighbours "
-        "(landmarks always stay), m", 0.0, 100.0, read_only=False)),
-    "message_timeout": (1.5, _descriptor("mission protocol per-message timeout, s", 0.05, 30.0)),
-    "item_timeout": (0.25, _descriptor("mission protocol per-item timeout, s", 0.01, 10.0)),
-    "retries": (5, _descriptor("mission protocol resends before giving up", 0, 50, True)),
-    "upload_attempts": (3, _descriptor("whole-upload attempts (e.g. after a reboot)", 1, 20,
-                                       True)),
-    "heartbeat_timeout": (3.0, _descriptor("silence that counts as a lost link, s", 0.5, 60.0)),
-    "connect_timeout": (5.0, _descriptor("wait per (re)connection attempt, s", 0.5, 120.0)),
-    "arm_timeout": (30.0, _descriptor("wait for position and arming, s", 1.0, 600.0)),
-    "takeoff_timeout": (60.0, _descriptor("wait for the take-off altitude, s", 1.0, 600.0)),
-    "result_wait": (1.0, _descriptor(
-        "how long a /plan/path waits for its /plan/result (for the id), s", 0.0, 30.0,
+        "(landmarks always stay), m", floats=(0.0, 100.0), read_only=False)),
+    "message_timeout": (1.5, parameter("mission protocol per-message timeout, s",
+                                       floats=(0.05, 30.0))),
+    "item_timeout": (0.25, parameter("mission protocol per-item timeout, s", floats=(0.01, 10.0))),
+    "retries": (5, parameter("mission protocol resends before giving up", ints=(0, 50))),
+    "upload_attempts": (3, parameter("whole-upload attempts (e.g. after a reboot)", ints=(1, 20))),
+    "heartbeat_timeout": (3.0, parameter("silence that counts as a lost link, s",
+                                         floats=(0.5, 60.0))),
+    "connect_timeout": (5.0, parameter("wait per (re)connection attempt, s", floats=(0.5, 120.0))),
+    "arm_timeout": (30.0, parameter("wait for position and arming, s", floats=(1.0, 600.0))),
+    "takeoff_timeout": (60.0, parameter("wait for the take-off altitude, s", floats=(1.0, 600.0))),
+    "result_wait": (1.0, parameter(
+        "how long a /plan/path waits for its /plan/result (for the id), s", floats=(0.0, 30.0),
         read_only=False)),
-    "plan_file": ("", _descriptor(
+    "plan_file": ("", parameter(
         "export every mission as a QGroundControl .plan file here ('' = no export)",
         read_only=False)),
-    "signing_key": ("", _descriptor("MAVLink 2 signing key, 64 hex digits ('' = unsigned)")),
+    "signing_key": ("", parameter("MAVLink 2 signing key, 64 hex digits ('' = unsigned)")),
 }
 
 
@@ -447,13 +436,5 @@ class BridgeNode(Node):
         super().destroy_node()
 
 
-def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = BridgeNode()
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+def main() -> None:
+    run_node(BridgeNode, "bridge")  # bad parameters end it with SystemExit("bridge: ...")

@@ -8,15 +8,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import rclpy
-from rcl_interfaces.msg import IntegerRange, ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from std_msgs.msg import String
 
 from ltl_parser_node.interfaces import (DEFAULT_BEAM, INSTRUCTION_TOPIC, MAX_INSTRUCTION_CHARS,
                                         RESULT_TOPIC, TASK_TOPIC, InstructionService,
                                         result_to_json)
+from osm_map_server.ros_node import parameter, run_node
 
 MODELS_DIR = Path(__file__).resolve().parents[4] / "models"
 """The repository's models/ folder: one trained parser per environment (models/<environment>)."""
@@ -41,27 +39,18 @@ class ParserNode(Node):
 
     def __init__(self) -> None:
         super().__init__("ltl_parser")
-        environment = self.declare_parameter(
-            "environment", "helsinki", ParameterDescriptor(
-                description="Environment: a registry name (helsinki, boston, ...), an OSM file "
-                            "or a landmarks.json path; gives the landmark names and aliases",
-                read_only=True)).value
-        model_dir = self.declare_parameter(
-            "model_dir", "", ParameterDescriptor(
-                description="Model directory; empty means models/<environment> in the repository",
-                read_only=True)).value
-        beam = self.declare_parameter(
-            "beam_size", DEFAULT_BEAM, ParameterDescriptor(
-                description="Beam width of the type-constrained decoder (also the n-best size)",
-                integer_range=[IntegerRange(from_value=1, to_value=MAX_BEAM, step=1)],
-                read_only=True)).value
+        environment = self.declare_parameter("environment", "helsinki", parameter(
+            "Environment: a registry name (helsinki, boston, ...), an OSM file or a "
+            "landmarks.json path; gives the landmark names and aliases")).value
+        model_dir = self.declare_parameter("model_dir", "", parameter(
+            "Model directory; empty means models/<environment> in the repository")).value
+        beam = self.declare_parameter("beam_size", DEFAULT_BEAM, parameter(
+            "Beam width of the type-constrained decoder (also the n-best size)",
+            ints=(1, MAX_BEAM))).value
         max_chars = self.declare_parameter(
-            "max_instruction_chars", MAX_INSTRUCTION_CHARS, ParameterDescriptor(
-                description="Longest instruction accepted, in characters; longer ones get an "
-                            "error result",
-                integer_range=[IntegerRange(from_value=1, to_value=MAX_INSTRUCTION_CHARS,
-                                            step=1)],
-                read_only=True)).value
+            "max_instruction_chars", MAX_INSTRUCTION_CHARS, parameter(
+                "Longest instruction accepted, in characters; longer ones get an error result",
+                ints=(1, MAX_INSTRUCTION_CHARS))).value
         self.service = load_service(environment, model_dir, beam, max_chars)
         if self.service.load_error:
             self.get_logger().error(f"{self.service.load_error}; every instruction will get "
@@ -81,13 +70,5 @@ class ParserNode(Node):
             self.get_logger().warning(f"{result['id']}: {result['error']}")
 
 
-def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = ParserNode()
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+def main() -> None:
+    run_node(ParserNode, "ltl_parser")

@@ -19,12 +19,8 @@ import math
 from collections import deque
 from dataclasses import dataclass
 
-import rclpy
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                ParameterType)
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import NavSatFix, NavSatStatus
@@ -32,6 +28,7 @@ from std_msgs.msg import String
 
 from osm_map_server.environment import Environment, MapError
 from osm_map_server.interfaces import GRAPH_TOPIC, LATCHED_QOS, MAP_FRAME, environment_from_json
+from osm_map_server.ros_node import parameter, run_node
 
 from . import ltl
 from .interfaces import (FIX_TOPIC, MISSION_STATUS_TOPIC, PARSE_RESULT_TOPIC, PATH_TOPIC,
@@ -52,17 +49,6 @@ class _Task:
     id: str | None = None
 
 
-def _descriptor(text: str, kind: int, *, floats: tuple[float, float] | None = None,
-                ints: tuple[int, int] | None = None) -> ParameterDescriptor:
-    descriptor = ParameterDescriptor(description=text, type=kind, read_only=True)
-    if floats:
-        descriptor.floating_point_range = [FloatingPointRange(from_value=floats[0],
-                                                              to_value=floats[1])]
-    if ints:
-        descriptor.integer_range = [IntegerRange(from_value=ints[0], to_value=ints[1], step=1)]
-    return descriptor
-
-
 def path_message(env: Environment, cells: list[int], stamp) -> Path:
     """One pose per cell centre, ENU metres in frame "map", all with the given stamp."""
     path = Path()
@@ -81,16 +67,15 @@ class Planner(Node):
 
     def __init__(self) -> None:
         super().__init__("planner")
-        p = ParameterType
-        self.declare_parameter("map_timeout", 30.0, _descriptor(
+        self.declare_parameter("map_timeout", 30.0, parameter(
             "seconds a task waits for the first /map/graph before it gets an error result",
-            p.PARAMETER_DOUBLE, floats=(0.0, 3600.0)))
-        self.declare_parameter("id_wait", 0.3, _descriptor(
+            floats=(0.0, 3600.0)))
+        self.declare_parameter("id_wait", 0.3, parameter(
             "seconds a task waits for the parser's /ltl/result that names its instruction id",
-            p.PARAMETER_DOUBLE, floats=(0.0, 10.0)))
-        self.declare_parameter("max_expansions", DEFAULT_MAX_EXPANSIONS, _descriptor(
+            floats=(0.0, 10.0)))
+        self.declare_parameter("max_expansions", DEFAULT_MAX_EXPANSIONS, parameter(
             "search budget: product states expanded before a task is given up",
-            p.PARAMETER_INTEGER, ints=(1, 100_000_000)))
+            ints=(1, 100_000_000)))
         self.map_timeout = float(self.get_parameter("map_timeout").value)
         self.id_wait = float(self.get_parameter("id_wait").value)
         self.max_expansions = int(self.get_parameter("max_expansions").value)
@@ -236,16 +221,8 @@ def _infix(postfix: str) -> str | None:
     return ltl.to_infix(formula) if formula_size(formula) <= MAX_FORMULA_SIZE else None
 
 
-def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = Planner()
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+def main() -> None:
+    run_node(Planner, "planner")
 
 
 if __name__ == "__main__":

@@ -6,14 +6,8 @@
 """
 from __future__ import annotations
 
-import sys
-
-import rclpy
 from geometry_msgs.msg import Point
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                ParameterType)
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from std_msgs.msg import ColorRGBA, String
 from visualization_msgs.msg import Marker, MarkerArray
@@ -22,21 +16,11 @@ from osm_map_server.environment import (MAX_SEEDS, RADIUS_RANGE, Environment, Ma
                                         load_environment)
 from osm_map_server.interfaces import (GRAPH_TOPIC, LATCHED_QOS, MAP_FRAME, MARKERS_TOPIC,
                                        environment_to_json)
+from osm_map_server.ros_node import parameter, run_node
 
 LANDMARK_COLOUR = ColorRGBA(r=0.85, g=0.15, b=0.1, a=1.0)
 BORDER_COLOUR = ColorRGBA(r=0.3, g=0.3, b=0.35, a=0.8)
 LABEL_COLOUR = ColorRGBA(r=1.0, g=1.0, b=1.0, a=1.0)
-
-
-def _descriptor(text: str, kind: int, *, floats: tuple[float, float] | None = None,
-                ints: tuple[int, int] | None = None) -> ParameterDescriptor:
-    descriptor = ParameterDescriptor(description=text, type=kind, read_only=True)
-    if floats:
-        descriptor.floating_point_range = [FloatingPointRange(from_value=floats[0],
-                                                              to_value=floats[1])]
-    if ints:
-        descriptor.integer_range = [IntegerRange(from_value=ints[0], to_value=ints[1], step=1)]
-    return descriptor
 
 
 def parse_center(text: str) -> tuple[float, float] | None:
@@ -82,23 +66,20 @@ class MapServer(Node):
 
     def __init__(self) -> None:
         super().__init__("map_server")
-        p = ParameterType
-        self.declare_parameter("environment", "helsinki", _descriptor(
-            "registry name (helsinki, boston, ...), .osm/.osm.pbf file or landmarks.json",
-            p.PARAMETER_STRING))
-        self.declare_parameter("center", "", _descriptor(
-            "region centre 'LAT,LON' (empty: the environment's own; OSM files need one)",
-            p.PARAMETER_STRING))
-        self.declare_parameter("radius", 0.0, _descriptor(
+        self.declare_parameter("environment", "helsinki", parameter(
+            "registry name (helsinki, boston, ...), .osm/.osm.pbf file or landmarks.json"))
+        self.declare_parameter("center", "", parameter(
+            "region centre 'LAT,LON' (empty: the environment's own; OSM files need one)"))
+        self.declare_parameter("radius", 0.0, parameter(
             "region radius / half side in metres (0: the environment's own)",
-            p.PARAMETER_DOUBLE, floats=(0.0, RADIUS_RANGE[1])))
-        self.declare_parameter("n_seeds", -1, _descriptor(
+            floats=(0.0, RADIUS_RANGE[1])))
+        self.declare_parameter("n_seeds", -1, parameter(
             "random Voronoi seed points (-1: from the environment's cell size)",
-            p.PARAMETER_INTEGER, ints=(-1, MAX_SEEDS)))
-        self.declare_parameter("seed", 0, _descriptor(
-            "random seed of the seed points", p.PARAMETER_INTEGER, ints=(0, 2**31 - 1)))
-        self.declare_parameter("registry", "", _descriptor(
-            "extra registry YAML file of environments (empty: none)", p.PARAMETER_STRING))
+            ints=(-1, MAX_SEEDS)))
+        self.declare_parameter("seed", 0, parameter(
+            "random seed of the seed points", ints=(0, 2**31 - 1)))
+        self.declare_parameter("registry", "", parameter(
+            "extra registry YAML file of environments (empty: none)"))
         value = self._parameter
         self.env = load_environment(
             value("environment"), center=parse_center(value("center")),
@@ -119,21 +100,8 @@ class MapServer(Node):
         return self.get_parameter(name).value
 
 
-def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    try:
-        node = MapServer()
-    except (MapError, ParameterException) as err:
-        rclpy.logging.get_logger("map_server").error(f"cannot start: {err}")
-        rclpy.try_shutdown()
-        sys.exit(1)
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
+def main() -> None:
+    run_node(MapServer, "map_server", startup_errors=(MapError, ParameterException))
 
 
 if __name__ == "__main__":
