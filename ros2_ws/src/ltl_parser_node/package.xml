@@ -7,6 +7,7 @@
   <maintainer email="dev@drone-ltl.invalid">drone-ltl developers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>ltl_planner_node</exec_depend>
   <exec_depend>osm_map_server</exec_depend>

@@ -7,7 +7,6 @@
 from __future__ import annotations
 
 from geometry_msgs.msg import Point
-from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from std_msgs.msg import ColorRGBA, String
 from visualization_msgs.msg import Marker, MarkerArray
@@ -101,7 +100,7 @@ class MapServer(Node):
 
 
 def main() -> None:
-    run_node(MapServer, "map_server", startup_errors=(MapError, ParameterException))
+    run_node(MapServer, "map_server", startup_errors=(MapError,))
 
 
 if __name__ == "__main__":

@@ -10,6 +10,7 @@ from typing import Callable
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
@@ -32,14 +33,15 @@ def run_node(make_node: Callable[[], Node], name: str,
              startup_errors: tuple[type[BaseException], ...] = ()) -> None:
     """Init rclpy, build the node and spin it until Ctrl-C or an external shutdown.
 
-    A startup error (one of `startup_errors`, raised while building the node) becomes one
-    "cannot start: ..." error line from the logger `name` and exit status 1, not a traceback.
+    A startup error (a parameter out of its range or of the wrong type, or one of
+    `startup_errors`, raised while building the node) becomes one "cannot start: ..." error
+    line from the logger `name` and exit status 1, not a traceback.
     The node is always destroyed and rclpy always shut down."""
     rclpy.init()
     try:
         try:
             node = make_node()
-        except startup_errors as err:
+        except (ParameterException, *startup_errors) as err:
             rclpy.logging.get_logger(name).error(f"cannot start: {err}")
             sys.exit(1)
         try:
