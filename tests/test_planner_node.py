@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from drone_bridge.interfaces import mission_status_json
 from nav_msgs.msg import Path as PathMsg
 from sensor_msgs.msg import NavSatFix
 from std_msgs.msg import String
@@ -129,7 +130,10 @@ def test_planner_node_end_to_end(spawn, ros_node, helsinki):
     # Once the bridge reports that mission done, the next plan supersedes nothing.
     ended = latest["id"]
     for attempt in range(5):  # the status and the task travel on different topics
-        wire.mission.publish(String(data=json.dumps({"mission_id": ended, "state": "done"})))
+        wire.mission.publish(String(data=mission_status_json(
+            {"id": ended, "state": "done", "current_item": 4, "items_reached": [1, 2, 3, 4],
+             "total": 5, "waypoints": 2, "landmarks_reached": [], "done": True, "error": None,
+             "plan_file": None})))
         wire.send("at_ateneum F", f"instr-11.{attempt}")
         wire.result(f"instr-11.{attempt}")  # comes after any superseded notice it caused
         if not any(r["superseded"] and r["id"] == ended for r in wire.results):

@@ -302,8 +302,10 @@ class Vehicle:
             self.check_link()
             self.pump(0.05)
 
-    def set_mode(self, mode: str, timeout: float = 5.0) -> None:
-        """MAV_CMD_DO_SET_MODE with the autopilot's custom mode number, confirmed by heartbeat."""
+    def set_mode(self, mode: str) -> None:
+        """MAV_CMD_DO_SET_MODE with the autopilot's custom mode number. ArduPilot acks ACCEPTED
+        only once the mode has changed, so the ack confirms it: waiting for the next 1 Hz
+        heartbeat would add up to a second to every mission start and replacement."""
         mapping = self.conn.mode_mapping() or {}
         if mode not in mapping:
             raise CommandRefused(f"mode {mode} is not known for this autopilot "
@@ -312,7 +314,7 @@ class Vehicle:
             return
         self.command_ok(mavlink.MAV_CMD_DO_SET_MODE, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
                         mapping[mode])
-        self.wait_for(lambda: self.telemetry.mode == mode, timeout, f"mode {mode}")
+        self.telemetry.mode = mode
 
     def set_speed(self, speed: float) -> None:
         """Cruise (ground) speed for the mission, MAV_CMD_DO_CHANGE_SPEED."""

@@ -6,6 +6,7 @@ and the node keeps serving.
 """
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 from rclpy.node import Node
@@ -14,7 +15,7 @@ from std_msgs.msg import String
 from ltl_parser_node.interfaces import (DEFAULT_BEAM, INSTRUCTION_TOPIC, MAX_INSTRUCTION_CHARS,
                                         RESULT_TOPIC, TASK_TOPIC, InstructionService,
                                         result_to_json)
-from osm_map_server.ros_node import parameter, run_node
+from osm_map_server.ros_node import DISCOVERY_GRACE, parameter, run_node, wait_for_subscribers
 
 MODELS_DIR = Path(__file__).resolve().parents[4] / "models"
 """The repository's models/ folder: one trained parser per environment (models/<environment>)."""
@@ -58,10 +59,12 @@ class ParserNode(Node):
         self.result_pub = self.create_publisher(String, RESULT_TOPIC, QUEUE_DEPTH)
         self.task_pub = self.create_publisher(String, TASK_TOPIC, QUEUE_DEPTH)
         self.create_subscription(String, INSTRUCTION_TOPIC, self.on_instruction, QUEUE_DEPTH)
+        self.discovered_by = time.monotonic() + DISCOVERY_GRACE
         self.get_logger().info(f"parser ready: environment {environment!r}, beam {beam}")
 
     def on_instruction(self, msg: String) -> None:
         result = self.service.answer(msg.data)
+        wait_for_subscribers(self.task_pub, self.discovered_by)  # the planner, at start-up
         self.result_pub.publish(String(data=result_to_json(result)))
         if result["error"] is None:
             self.task_pub.publish(String(data=result["postfix"]))

@@ -51,8 +51,7 @@ STAMP_KEYS: dict[str, type] = {"sec": int, "nanosec": int}
 # The keys of the parser's /ltl/result that the planner reads (the parser documents them all).
 PARSE_RESULT_KEYS: dict[str, type | tuple[type, ...]] = {"id": str, "postfix": _OPTIONAL_STR}
 # The keys of the bridge's /mission/status that the planner reads, and the states that end one.
-MISSION_STATUS_KEYS: dict[str, type | tuple[type, ...]] = {"mission_id": _OPTIONAL_STR,
-                                                           "state": str}
+MISSION_STATUS_KEYS: dict[str, type | tuple[type, ...]] = {"id": _OPTIONAL_STR, "state": str}
 MISSION_ENDED = ("done", "failed", "replaced")
 
 
@@ -124,7 +123,7 @@ def ended_mission(text: str | bytes) -> str | None:
     except json.JSONDecodeError as err:
         raise ValueError(f"/mission/status is not JSON: {err}") from None
     check_keys(payload, MISSION_STATUS_KEYS, "/mission/status")
-    return payload["mission_id"] if payload["state"] in MISSION_ENDED else None
+    return payload["id"] if payload["state"] in MISSION_ENDED else None
 
 
 def _stamp(stamp: tuple[int, int]) -> dict[str, int]:

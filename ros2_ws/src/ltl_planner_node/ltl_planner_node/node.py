@@ -16,6 +16,7 @@ being flown alone.
 from __future__ import annotations
 
 import math
+import time
 from collections import deque
 from dataclasses import dataclass
 
@@ -28,7 +29,7 @@ from std_msgs.msg import String
 
 from osm_map_server.environment import Environment, MapError
 from osm_map_server.interfaces import GRAPH_TOPIC, LATCHED_QOS, MAP_FRAME, environment_from_json
-from osm_map_server.ros_node import parameter, run_node
+from osm_map_server.ros_node import DISCOVERY_GRACE, parameter, run_node, wait_for_subscribers
 
 from . import ltl
 from .interfaces import (FIX_TOPIC, MISSION_STATUS_TOPIC, PARSE_RESULT_TOPIC, PATH_TOPIC,
@@ -95,6 +96,7 @@ class Planner(Node):
         self.create_subscription(NavSatFix, FIX_TOPIC, self._on_fix, qos_profile_sensor_data)
         self.create_subscription(String, MISSION_STATUS_TOPIC, self._on_mission, QUEUE_DEPTH)
         self.create_timer(TICK_S, self._work)
+        self.discovered_by = time.monotonic() + DISCOVERY_GRACE
         self.get_logger().info(f"planning tasks from {TASK_TOPIC} on {GRAPH_TOPIC}; results on "
                                f"{RESULT_TOPIC}, paths on {PATH_TOPIC}")
 
@@ -195,6 +197,7 @@ class Planner(Node):
         self._publish_plan(task, found, start, stamp)
 
     def _publish_plan(self, task: _Task, found: Plan, start: int, stamp) -> None:
+        wait_for_subscribers(self.path_pub, self.discovered_by)  # the bridge, at start-up
         if self.flying is not None:
             self.result_pub.publish(String(data=result_to_json(superseded(self.flying))))
             self.get_logger().info(f"{self.flying['id']}: superseded by {task.id}")

@@ -6,6 +6,7 @@ depends on, so sharing it adds no dependency (and no cycle).
 from __future__ import annotations
 
 import sys
+import time
 from typing import Callable
 
 import rclpy
@@ -13,6 +14,10 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.publisher import Publisher
+
+DISCOVERY_GRACE = 5.0
+"""Seconds after a node starts during which its peers may still be discovering it."""
 
 
 def parameter(description: str, *, floats: tuple[float, float] | None = None,
@@ -52,3 +57,16 @@ def run_node(make_node: Callable[[], Node], name: str,
             node.destroy_node()
     finally:
         rclpy.try_shutdown()
+
+
+def wait_for_subscribers(publisher: Publisher, until: float) -> bool:
+    """Wait, until the monotonic time `until` at most, for the publisher to match a subscriber.
+
+    A message published before discovery has matched its readers is lost (volatile QoS): this
+    is how the first task after start-up would vanish between parser and planner. Nodes wait
+    only within their first DISCOVERY_GRACE seconds, so a graph without the subscriber (a
+    parser run alone) is not slowed down for good. The matched count is kept by the DDS
+    threads, so waiting needs no spinning."""
+    while publisher.get_subscription_count() == 0 and time.monotonic() < until:
+        time.sleep(0.01)
+    return publisher.get_subscription_count() > 0
