@@ -29,7 +29,7 @@ def cambridge():
 def tiny_trainer(cambridge, **overrides) -> Trainer:
     task, train, dev = cambridge
     return Trainer(task, train, dev,
-                   TrainConfig(**{"epochs": 4, "seed": 1, "batch_size": 2, **overrides}))
+                   TrainConfig(**{"epochs": 4, "seed": 1, "batch_size": 1, **overrides}))
 
 
 def test_sequence_formula_and_proposals_are_ordered_visits():
