@@ -27,6 +27,7 @@ from typing import Iterable, Mapping, Sequence
 import numpy as np
 import torch
 from safetensors.torch import load_file, save_file
+from threadpoolctl import threadpool_limits
 from torch import nn
 
 from ltl_planner_node import ltl
@@ -421,6 +422,7 @@ class SemanticParser:
 
     def parse(self, text: str, beam: int = 20) -> list[Candidate]:
         """The n-best postfix formulas for an instruction, best first (all well formed)."""
+        _one_blas_thread()
         self.network.eval()
         with torch.inference_mode():
             return self.beam_search(self.encode_input(text), beam)
@@ -463,6 +465,13 @@ class SemanticParser:
         parser.network.load_state_dict(weights)
         parser.network.eval()
         return parser
+
+
+@lru_cache(maxsize=None)
+def _one_blas_thread() -> None:
+    """Parsing runs on one core: the decoder's matrix products are tiny, and BLAS worker
+    threads only add hand-off latency (p50 8 ms instead of 4 ms here). Set once per process."""
+    threadpool_limits(1, user_api="blas")
 
 
 def _select(scores: np.ndarray, k: int, epsilon: float,
