@@ -217,3 +217,11 @@ def test_progressions_of_nested_until_stay_finite() -> None:
         g = progress(g, set())
         seen.add(g)
     assert len(seen) <= 2
+
+
+def test_recurrence_and_persistence_coincide_on_finite_traces() -> None:
+    assert ltl.simplify(p("at_a F G")) == ("F", ("G", A))
+    assert ltl.simplify(p("at_a F F G G F F G")) == ("F", ("G", A))
+    for trace in ([{A}], [{B}, {A}], [{A}, {B}], [{A}, {A}, {B}, {A}]):
+        assert ltl.accepts(p("at_a F G"), trace) == ltl.accepts(p("at_a G F"), trace) \
+            == (A in trace[-1])

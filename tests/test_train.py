@@ -37,6 +37,7 @@ def test_sequence_formula_and_proposals_are_ordered_visits():
     assert sequence_formula(["at_a", "at_b"], anchored=False) == "at_a at_b F & F"
     found = proposals(["at_a", "at_b"], max_tokens=24)
     assert "at_b at_a F &" in found and "at_a F" in found
+    assert "at_a F at_b ! G &" in found  # go to A, never over B
     assert proposals([], max_tokens=24) == []
 
 

@@ -16,8 +16,12 @@ Weak signals (each can be switched off, see `SIGNALS`), none of which uses an LT
            each edit between the planned and the true landmark sequence halves the reward;
 - mention: each proposition the instruction does not mention halves the reward;
 - cover:   each landmark the instruction mentions but the formula leaves out halves it;
+- canonical: each token the formula loses under ltl.simplify halves it (F F x, G F x ...: the
+           trajectory cannot tell them from F x, and a syntactic Occam prior can);
 - proposals: besides the beam, candidates are proposed from the mentioned landmarks: "visit them
-  in this order" formulas for their orderings (a search aid: they still have to earn reward).
+  in this order" formulas for their orderings, and "... never over the one left out" (a search
+  aid: they still have to earn reward; cover then prefers avoiding a named, unvisited landmark
+  to ignoring it).
 
 Model selection uses dev goal accuracy computed by planning, never an LTL label.
 """
@@ -47,8 +51,8 @@ from ltl_parser_node.metrics import edit_distance
 from ltl_parser_node.model import EncodedInput, ModelConfig, SemanticParser, Vocabulary
 from osm_map_server.environment import Environment, load_environment
 
-SIGNALS = ("trace", "alt", "prefix", "planner", "mention", "cover", "proposals")
-DEFAULT_SIGNALS = ("trace", "prefix", "planner", "mention", "cover", "proposals")
+SIGNALS = ("trace", "alt", "prefix", "planner", "mention", "cover", "canonical", "proposals")
+DEFAULT_SIGNALS = ("trace", "prefix", "planner", "mention", "cover", "canonical", "proposals")
 """All but alt: most alternative paths only add a detour landmark, so excluding them rejects
 every plain ordered-visit formula, and instructions rarely say what to avoid (see the report)."""
 MAX_PERMUTED = 4
@@ -146,6 +150,9 @@ class Rewarder:
             reward *= 0.5 ** len(ltl.propositions(formula) - mentioned)
         if "cover" in s:
             reward *= 0.5 ** len(mentioned - ltl.propositions(formula))
+        if "canonical" in s:
+            simplest = len(ltl.to_postfix(ltl.simplify(formula)).split())
+            reward *= 0.5 ** max(0, len(postfix.split()) - simplest)
         return reward
 
 
@@ -160,7 +167,8 @@ def sequence_formula(props: Sequence[str], anchored: bool) -> str:
 def proposals(mentioned: Sequence[str], max_tokens: int) -> list[str]:
     """Ordered-visit formulas over the mentioned landmarks: every ordering of them (up to
     MAX_PERMUTED landmarks; else the mention order and its reverse) and the mention order with
-    one landmark left out; anchored at the start or not. Only those within max_tokens."""
+    one landmark left out, then also avoiding the one left out ("go to A, never over X" names
+    X but must not visit it); anchored at the start or not. Only those within max_tokens."""
     if not mentioned:
         return []
     orders: set[tuple[str, ...]] = set()
@@ -171,7 +179,14 @@ def proposals(mentioned: Sequence[str], max_tokens: int) -> list[str]:
     if len(mentioned) > 1:
         orders.update(tuple(mentioned[:i]) + tuple(mentioned[i + 1:])
                       for i in range(len(mentioned)))
-    out = [sequence_formula(o, anchored) for o in sorted(orders) for anchored in (True, False)]
+    out = []
+    for order in sorted(orders):
+        left_out = [m for m in mentioned if m not in order]
+        for anchored in (True, False):
+            visit = sequence_formula(order, anchored)
+            out.append(visit)
+            if left_out:
+                out.append(visit + "".join(f" {m} ! G &" for m in left_out))
     return [p for p in out if len(p.split()) <= max_tokens]
 
 
@@ -232,6 +247,21 @@ class Trainer:
         weights = torch.softmax(self.config.beta * log_p.detach() + log_r, dim=0)
         return -(weights * log_p).sum(), best_rewarded, True
 
+    def dev_reward(self) -> float:
+        """Mean weak-signal reward of the top parse over the dev split: no label, and the
+        tie-breaker of model selection when goal accuracy saturates (on easy data it cannot
+        see whether the named avoid clauses are kept)."""
+        total = 0.0
+        self.parser.network.eval()
+        with torch.no_grad():
+            for i, example in enumerate(self.dev):
+                inp = self.parser.encode_input(example.utterance)
+                beam = self.parser.beam_search(inp, self.config.beam, 0.0, self.rng)
+                if beam:  # dev rows keyed -1, -2, ... apart from the training rows' rewards
+                    total += self.rewarder(-1 - i, example, beam[0].postfix,
+                                           set(inp.text.mentioned))
+        return total / max(1, len(self.dev))
+
     def run_epoch(self, deadline: float) -> dict:
         order = self.rng.permutation(len(self.train))
         total_loss, rewarded_top, rewarded_any, n = 0.0, 0, 0, 0
@@ -269,11 +299,13 @@ class Trainer:
             stats = self.run_epoch(deadline)
             self.epoch += 1
             dev = evaluate(self.parser, self.task.data, self.dev, self.task.env)
+            dev["reward"] = self.dev_reward()
             stats.update(epoch=self.epoch, dev_goal_accuracy=dev["goal_accuracy"],
-                         dev_edit_distance=dev["edit_distance"],
+                         dev_edit_distance=dev["edit_distance"], dev_reward=dev["reward"],
                          minutes=(time.monotonic() - started) / 60.0)
             self.history.append(stats)
-            if self.best is None or dev["goal_accuracy"] > self.best["goal_accuracy"]:
+            if self.best is None or (dev["goal_accuracy"], dev["reward"]) > \
+                    (self.best["goal_accuracy"], self.best.get("reward", 0.0)):
                 self.best = {**dev, "epoch": self.epoch}
                 self.best_state = {k: v.clone() for k, v in self.parser.network.state_dict().items()}
             tqdm.write(f"epoch {self.epoch}: loss {stats['loss']:.3f} reward rate "

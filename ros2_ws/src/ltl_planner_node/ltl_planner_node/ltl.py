@@ -78,6 +78,11 @@ def _junction(op: str, operands: Iterable[Formula]) -> Formula:
     dual = "|" if op == "&" else "&"
     kept = {f for f in kept  # absorption: a & (a | b) = a, a | (a & b) = a
             if not (isinstance(f, tuple) and f[0] == dual and any(g in kept for g in f[1:]))}
+    # a holds now, so F a holds and G a implies a: a & F a = a, a & G a = G a; dually
+    # a | F a = F a, a | G a = a.
+    weaker, stronger = ("F", "G") if op == "&" else ("G", "F")
+    kept = {f for f in kept if not (isinstance(f, tuple) and f[0] == weaker and f[1] in kept)}
+    kept = {f for f in kept if (stronger, f) not in kept}
     if not kept:
         return unit
     if len(kept) == 1:
@@ -96,13 +101,16 @@ def disj(*operands: Formula) -> Formula:
 
 
 def neg(f: Formula) -> Formula:
-    """Simplified negation: !true = false, !!f = f."""
+    """Simplified negation: !true = false, !!f = f, and pushed through F and G by their
+    duality (!F f = G !f, !G f = F !f), so that negation stacks such as ! F ! F ! f fold."""
     if f == TRUE:
         return FALSE
     if f == FALSE:
         return TRUE
     if isinstance(f, tuple) and f[0] == "!":
         return f[1]
+    if isinstance(f, tuple) and f[0] in ("F", "G"):
+        return _temporal("G" if f[0] == "F" else "F", neg(f[1]))
     return ("!", f)
 
 
@@ -246,6 +254,9 @@ def _temporal(op: str, *args: Formula) -> Formula:
             return g
         if isinstance(g, tuple) and g[0] == op:
             return g  # FF f = F f, GG f = G f
+        if op == "G" and isinstance(g, tuple) and g[0] == "F":
+            # On finite traces GF f and FG f both say "f at the last state"; FG is the one kept.
+            return _temporal("F", _temporal("G", g[1]))
     elif op == "X" and args[0] == FALSE:
         return FALSE
     elif op == "U":
