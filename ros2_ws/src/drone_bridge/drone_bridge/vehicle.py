@@ -324,13 +324,16 @@ class Vehicle:
         self.wait_for(lambda: self.telemetry.has_position, timeout, "a position (GPS fix)")
 
     def arm(self, timeout: float) -> None:
-        """Arm, retrying while the vehicle says it is not ready yet (pre-arm checks)."""
+        """Arm, retrying while the vehicle says it is not ready yet (pre-arm checks).
+
+        The command is always sent, never skipped on the strength of the telemetry: a vehicle
+        that has just landed and disarmed can still read armed until its next heartbeat. The
+        ACCEPTED ack confirms the arming (arming an armed vehicle is accepted too)."""
         deadline = time.monotonic() + timeout
-        while not self.telemetry.armed:
+        while True:
             result = self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1)
             if result == mavlink.MAV_RESULT_ACCEPTED:
-                self.wait_for(lambda: self.telemetry.armed, max(1.0, deadline - time.monotonic()),
-                              "the vehicle to report armed")
+                self.telemetry.armed = True
                 return
             if result not in _NOT_READY or time.monotonic() > deadline:
                 raise CommandRefused(f"arming refused: {result_name(result)}{self._reason()}")
