@@ -167,7 +167,9 @@ def test_describe_reads_back_in_english() -> None:
     names = {"at_mit_museum": "MIT Museum", "at_middlesex_lounge": "Middlesex Lounge",
              "at_bytes": "Bytes"}
     assert ltl.describe(f, names) == (
-        "(at MIT Museum and eventually at Middlesex Lounge) and never at Bytes")
+        "at MIT Museum, then eventually at Middlesex Lounge, and never at Bytes")
+    assert ltl.describe(p("at_a at_b F & F at_c ! G &")) == (
+        "eventually at a, then eventually at b, and never at c")
 
 
 # ----------------------------------------------------------------------------- differential

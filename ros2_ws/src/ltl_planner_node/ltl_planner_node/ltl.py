@@ -452,7 +452,18 @@ def describe(f: Formula, names: Mapping[str, str] | None = None) -> str:
             return f"always {say(inner)}"
         if op == "U":
             return f"{say(g[1])} until {say(g[2])}"
-        joiner = " and " if op == "&" else " or "
-        return joiner.join(say(a) if not (isinstance(a, tuple) and a[0] in "&|") else
-                           f"({say(a)})" for a in g[1:])
+        if op == "&":
+            now = [say(a) for a in g[1:] if _is_literal(a)]
+            later = [say(a) for a in g[1:] if not _is_literal(a)]
+            if now and later:  # a & F b: at a now, b afterwards
+                return f"{' and '.join(now)}, then {' and '.join(later)}"
+            parts = now or later
+            return (", and " if any(", then" in p for p in parts) else " and ").join(parts)
+        return " or ".join(f"({say(a)})" if isinstance(a, tuple) and a[0] in "&|" else say(a)
+                           for a in g[1:])
     return say(f)
+
+
+def _is_literal(f: Formula) -> bool:
+    """A proposition or a negated one: something that holds or not in the current state."""
+    return isinstance(f, str) or (f[0] == "!" and isinstance(f[1], str))
