@@ -368,14 +368,20 @@ def test_independent_client_reads_the_mission_into_a_waypoint_file(sitl, tmp_pat
 
 
 # ----- flight -----
-def test_short_mission_flies_every_item_in_order_then_lands(sitl):
-    _, gcs = connected(sitl, "--speedup", "40")
+def start_square_mission(gcs) -> list:
+    """Upload the square mission, then GUIDED, arm and MISSION_START, as a GCS does."""
     mission = square_mission()
     assert gcs.upload(mission)[0] == mavlink.MAV_MISSION_ACCEPTED
     gcs.wait_position()
     assert gcs.set_mode(GUIDED) == mavlink.MAV_RESULT_ACCEPTED
     assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED
     assert gcs.command(mavlink.MAV_CMD_MISSION_START) == mavlink.MAV_RESULT_ACCEPTED
+    return mission
+
+
+def test_short_mission_flies_every_item_in_order_then_lands(sitl):
+    _, gcs = connected(sitl, "--speedup", "40")
+    mission = start_square_mission(gcs)
     reached = []
     while len(reached) < len(mission) - 1:
         reached.append(gcs.expect("MISSION_ITEM_REACHED").seq)
@@ -487,12 +493,7 @@ def test_reboot_mid_upload_forgets_it_and_comes_back(sitl):
 
 def test_sigusr1_reboots_mid_mission(sitl):
     proc, gcs = connected(sitl, "--speedup", "20")
-    mission = square_mission()
-    assert gcs.upload(mission)[0] == mavlink.MAV_MISSION_ACCEPTED
-    gcs.wait_position()
-    assert gcs.set_mode(GUIDED) == mavlink.MAV_RESULT_ACCEPTED
-    assert gcs.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED
-    assert gcs.command(mavlink.MAV_CMD_MISSION_START) == mavlink.MAV_RESULT_ACCEPTED
+    start_square_mission(gcs)
     assert gcs.expect("MISSION_ITEM_REACHED").seq == 1
     os.kill(proc.popen.pid, signal.SIGUSR1)
     hb = gcs.expect("HEARTBEAT", condition=lambda m: m.get_seq() < 5, what="a fresh boot")
