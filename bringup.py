@@ -257,9 +257,9 @@ class Supervisor:
 
     def wait_ready(self, nodes: list[str], timeout: float) -> None:
         """Every started ROS node discovered, the map latched, a vehicle heartbeat seen."""
-        ros_nodes = [n for n in nodes if n in ROS_NODES]
-        missing = lambda: sorted(set(ros_nodes) - set(self.node.get_node_names()))  # noqa: E731
-        self.spin_until(lambda: not missing(), timeout, f"nodes {missing()} to come up")
+        wanted = {n for n in nodes if n in ROS_NODES}
+        self.spin_until(lambda: wanted <= set(self.node.get_node_names()), timeout,
+                        f"nodes {sorted(wanted)} to come up")
         if "map_server" in nodes:
             self.spin_until(lambda: self.map_json is not None, timeout, "the latched map")
         if "bridge" in nodes:
@@ -279,10 +279,30 @@ class Supervisor:
         return next((r for r in reversed(self.results[topic])
                      if r.get("id") == instruction_id and accept(r)), None)
 
+    def await_result(self, topic: str, instruction_id: str, timeout: float, what: str,
+                     accept: Callable[[dict[str, Any]], bool] = lambda r: True) -> dict[str, Any]:
+        """The newest accepted message on `topic` for the instruction, waiting up to timeout."""
+        self.spin_until(lambda: self.result(topic, instruction_id, accept) is not None, timeout,
+                        what)
+        return self.result(topic, instruction_id, accept)
+
+    def landed(self) -> bool:
+        """The vehicle reports itself on the ground and disarmed: the end of a flight."""
+        return bool(self.vehicle_status.get("on_ground") and not self.vehicle_status.get("armed"))
+
     def close(self) -> None:
         self._executor.shutdown()
         self.node.destroy_node()
         self._context.shutdown()
+
+
+def is_plan(result: dict[str, Any]) -> bool:
+    """A /plan/result that is a plan, not a later notice that it was superseded."""
+    return not result.get("superseded")
+
+
+def mission_ended(status: dict[str, Any]) -> bool:
+    return status.get("state") in MISSION_ENDS
 
 
 def fly_instruction(sup: Supervisor, text: str, timeout: float, follow_flight: bool) -> dict:
@@ -290,27 +310,20 @@ def fly_instruction(sup: Supervisor, text: str, timeout: float, follow_flight: b
     instruction_id = f"bringup-{os.getpid()}-{int(time.time())}"
     sup.send(text, instruction_id, timeout)
     started = time.monotonic()
-    sup.spin_until(lambda: sup.result("/ltl/result", instruction_id) is not None, timeout,
-                   "the parser's result")
-    parsed = sup.result("/ltl/result", instruction_id)
+    parsed = sup.await_result("/ltl/result", instruction_id, timeout, "the parser's result")
     summary: dict[str, Any] = {"id": instruction_id, "instruction": text, "parse": parsed}
     if parsed.get("error"):
         return summary
-    planned = lambda r: not r.get("superseded")  # noqa: E731  (not a later notice)
-    sup.spin_until(lambda: sup.result("/plan/result", instruction_id, planned) is not None,
-                   timeout, "the planner's result")
-    summary["plan"] = sup.result("/plan/result", instruction_id, planned)
+    summary["plan"] = sup.await_result("/plan/result", instruction_id, timeout,
+                                       "the planner's result", is_plan)
     if summary["plan"].get("error") or not follow_flight:
         return summary
     sup.track.clear()
-    finished = lambda r: r.get("state") in MISSION_ENDS  # noqa: E731
-    sup.spin_until(lambda: sup.result("/mission/status", instruction_id, finished) is not None,
-                   timeout, "the flight to end")
-    summary["mission"] = sup.result("/mission/status", instruction_id, finished)
+    summary["mission"] = sup.await_result("/mission/status", instruction_id, timeout,
+                                          "the flight to end", mission_ended)
     summary["flight_seconds"] = time.monotonic() - started
-    if summary["mission"]["state"] == "done":  # landed and disarmed is the end of a flight
-        landed = lambda: sup.vehicle_status.get("on_ground") and not sup.vehicle_status.get("armed")  # noqa: E731
-        sup.spin_until(landed, timeout, "the vehicle to land and disarm")
+    if summary["mission"]["state"] == "done":
+        sup.spin_until(sup.landed, timeout, "the vehicle to land and disarm")
     summary["vehicle"] = dict(sup.vehicle_status)
     summary["track"] = list(sup.track)
     return summary

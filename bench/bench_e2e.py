@@ -43,9 +43,9 @@ def main() -> None:
             instruction_id = f"bench-{i}"
             sup.send(f"Fly to {goal}", instruction_id, 30)
             sent = time.perf_counter()
-            on_vehicle = lambda r: r["state"] in ("starting", "flying", "done")  # noqa: E731
-            sup.spin_until(lambda: sup.result("/mission/status", instruction_id, on_vehicle)
-                           is not None, 60, f"mission {instruction_id} on the vehicle")
+            sup.await_result("/mission/status", instruction_id, 60,
+                             f"mission {instruction_id} on the vehicle",
+                             lambda r: r["state"] in ("starting", "flying", "done"))
             latencies.append(time.perf_counter() - sent)
             print(f"{instruction_id}: Fly to {goal}: {latencies[-1] * 1000:.0f} ms")
         q = statistics.quantiles(latencies, n=10)

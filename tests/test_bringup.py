@@ -63,16 +63,12 @@ def instruct(sup: bringup.Supervisor, text: str) -> str:
 
 
 def mission_end(sup: bringup.Supervisor, instruction_id: str, timeout: float = 120) -> dict:
-    ended = lambda r: r["state"] in bringup.MISSION_ENDS  # noqa: E731
-    sup.spin_until(lambda: sup.result("/mission/status", instruction_id, ended) is not None,
-                   timeout, f"the mission of {instruction_id} to end")
-    return sup.result("/mission/status", instruction_id, ended)
+    return sup.await_result("/mission/status", instruction_id, timeout,
+                            f"the mission of {instruction_id} to end", bringup.mission_ended)
 
 
 def parse_result(sup: bringup.Supervisor, instruction_id: str) -> dict:
-    sup.spin_until(lambda: sup.result("/ltl/result", instruction_id) is not None, 30,
-                   "the parser's answer")
-    return sup.result("/ltl/result", instruction_id)
+    return sup.await_result("/ltl/result", instruction_id, 30, "the parser's answer")
 
 
 def current_cell(sup: bringup.Supervisor, env: Environment) -> int:
@@ -99,8 +95,7 @@ def test_instruction_flies_named_landmarks_in_order_and_lands(graph, helsinki) -
     reached = mission["landmarks_reached"]
     assert "Kinopalatsi" in reached and reached[-1] == "Finnish National Theatre", reached
     assert reached.index("Kinopalatsi") < len(reached) - 1
-    sup.spin_until(lambda: sup.vehicle_status.get("on_ground") and
-                   not sup.vehicle_status.get("armed"), 60, "landing and disarming")
+    sup.spin_until(sup.landed, 60, "landing and disarming")
     landed_cell = current_cell(sup, helsinki)
     assert helsinki.graph.nodes[landed_cell]["landmark"] == "Finnish National Theatre"
 
@@ -144,9 +139,8 @@ def test_second_instruction_mid_flight_replaces_the_first(graph, helsinki) -> No
     far = max(helsinki.landmarks, key=lambda lm: plan(helsinki.graph, f"{lm.proposition} F",
                                                      start).cost)
     first = instruct(sup, f"Fly to {far.name}")
-    flying = lambda r: r["state"] == "flying"  # noqa: E731
-    sup.spin_until(lambda: sup.result("/mission/status", first, flying) is not None, 60,
-                   "the first mission to fly")
+    sup.await_result("/mission/status", first, 60, "the first mission to fly",
+                     lambda status: status["state"] == "flying")
     near = next(lm for lm in helsinki.landmarks if lm.cell not in (start, far.cell))
     second = instruct(sup, f"Go to {near.name}")
     assert mission_end(sup, first)["state"] == "replaced"
