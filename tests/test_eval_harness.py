@@ -9,7 +9,7 @@ import pytest
 from ltl_parser_node.baseline import TrainConfig, save, train
 from ltl_parser_node.data import Example, load_city, load_city_dir
 from ltl_parser_node.evaluate import (PAPER_CITIES, PAPER_TABLE_IV, city_environment, evaluate,
-                                      format_table_iv)
+                                      format_table_iv, goal_named)
 from ltl_parser_node.model import Candidate
 from ltl_planner_node.planner import plan
 from ros_graph import shared_data
@@ -69,6 +69,17 @@ def test_scores_plans_against_trajectories_and_counts_failures(austin):
     assert plan_error["error"].startswith("plan:") and "at_no_such_place" in plan_error["error"]
 
 
+def test_goal_named_tells_which_rows_name_their_goal(austin):
+    city, env = austin
+    examples = [Example("From The Varsity Pizza fly to the circle with towrs", (0, 7), None, "a"),
+                Example("go to the right then to the left", (0, 7), None, "a"),
+                Example("start at Circle with Towers, end at the varsity pizza", (7, 0), None, "b"),
+                Example("from the varsity pizza go up", (0, 7), None, "c")]
+    assert goal_named(env, examples) == [True, False, True, False]
+    parser = ScriptedParser({ex.utterance: [f"{_prop(env, 7)} F"] for ex in examples})
+    assert evaluate(parser, city, examples, env)["goal_named"] == pytest.approx(0.5)
+
+
 def test_trajectories_off_the_map_are_a_clear_error(austin):
     city, env = austin
     with pytest.raises(ValueError, match="lacks landmark"):
@@ -76,13 +87,15 @@ def test_trajectories_off_the_map_are_a_clear_error(austin):
 
 
 def test_table_iv_shape_puts_the_paper_rows_beside_ours():
-    ours = {c: {"goal_accuracy": 0.5, "edit_distance": 2.0} for c in PAPER_CITIES[:2]}
+    ours = {c: {"goal_accuracy": 0.5, "edit_distance": 2.0, "goal_named": 0.75}
+            for c in PAPER_CITIES[:2]}
     ours["boston"] = {"city": "boston", "error": "no model"}
     table = format_table_iv(ours, "baseline").splitlines()
     assert table[0].split() == ["Austin", "Ann", "Arbor", "Boston", "Avg", "ED"]
     assert table[1].split()[:7] == ["ours:", "baseline", "50.0", "50.0", "-", "50.0", "2.00"]
     assert table[1].endswith("(over the 2 scored of 3 cities)")
-    assert table[3].split()[2:] == ["66.7", "78.4", "60.3", "68.5", "3.28"]
+    assert table[2].split() == ["goal", "named", "in", "text", "75.0", "75.0", "-", "75.0"]
+    assert table[4].split()[2:] == ["66.7", "78.4", "60.3", "68.5", "3.28"]
     assert PAPER_TABLE_IV["model"]["accuracy"][PAPER_CITIES.index("new-haven")] == 88.5
 
 

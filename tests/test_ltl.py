@@ -170,6 +170,7 @@ def test_describe_reads_back_in_english() -> None:
         "at MIT Museum, then eventually at Middlesex Lounge, and never at Bytes")
     assert ltl.describe(p("at_a at_b F & F at_c ! G &")) == (
         "eventually at a, then eventually at b, and never at c")
+    assert ltl.describe(p("at_a at_b G F & F")) == "eventually at a, then ending at b"
 
 
 # ----------------------------------------------------------------------------- differential

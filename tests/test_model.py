@@ -6,7 +6,8 @@ import pytest
 import torch
 
 from ltl_planner_node import ltl
-from ltl_parser_node.model import ModelConfig, SemanticParser, Vocabulary
+from ltl_parser_node.model import Candidate, ModelConfig, SemanticParser, Vocabulary, \
+    merge_equivalent
 
 LANDMARKS = {"at_jackson_building": ["Jackson Building"], "at_edgerton_house": ["Edgerton House"],
              "at_clark_building": ["Clark Building"], "at_mit_museum": ["MIT Museum"],
@@ -64,11 +65,24 @@ def test_randomised_beam_search_is_also_well_formed():
 def test_beam_scores_are_the_sequence_log_probabilities():
     parser = random_parser(3)
     text = "Start at Jackson Building and go to Edgerton House"
-    candidates = parser.parse(text, beam=5)
     inp = parser.encode_input(text)
+    parser.network.eval()
     with torch.no_grad():
+        candidates = parser.beam_search(inp, beam=5)
         lp = parser.sequence_log_probs(inp, [parser.token_ids(c.postfix) for c in candidates])
     assert lp.tolist() == pytest.approx([c.score for c in candidates], abs=1e-4)
+
+
+def test_the_n_best_merges_spellings_of_one_meaning_into_the_simplest():
+    spellings = [Candidate("at_a F G F", -1.0), Candidate("at_a F", -1.5),
+                 Candidate("at_a G F", -2.0), Candidate("at_a F F", -2.5),
+                 Candidate("at_a at_a ! &", -3.0)]
+    assert merge_equivalent(spellings) == [Candidate("at_a G F", -1.0), Candidate("at_a F", -1.5),
+                                           Candidate("at_a at_a ! &", -3.0)]
+    parser = random_parser(4)
+    for text in ("go to the MIT Museum", "from Bytes to Clark Building then Edgerton House"):
+        meanings = [ltl.simplify(ltl.parse_postfix(c.postfix)) for c in parser.parse(text)]
+        assert len(set(meanings)) == len(meanings)
 
 
 def test_save_and_load_give_identical_parses(tmp_path):

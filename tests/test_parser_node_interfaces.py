@@ -104,7 +104,8 @@ def test_command_line(model_dir, capsys) -> None:
     assert cli.main(["--model", str(model_dir), "--env", "helsinki", "--beam", "3",
                      "From Ateneum go to Porthania"]) == 0
     out = capsys.readouterr().out
-    assert "postfix:" in out and "infix:" in out and "read-back:" in out and " 3. " in out
+    assert "postfix:" in out and "infix:" in out and "read-back:" in out and " 1. " in out
+    assert " 4. " not in out  # at most the beam's 3, fewer when spellings merge
     assert cli.main(["--model", str(model_dir), "--json", "go to Porthania"]) == 0
     payload = json.loads(capsys.readouterr().out)
     assert payload["error"] is None and ltl.parse_postfix(payload["postfix"])

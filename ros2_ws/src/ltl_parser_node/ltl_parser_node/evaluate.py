@@ -17,6 +17,12 @@ of ``data.split_by_trajectory``, which is how dev numbers are reported without c
 ``--all`` runs every city folder of DATA_DIR (with ``--model``, the model MODELS_DIR/<city>) and
 prints the figures in the shape of the paper's Table IV beside the paper's own. ``--rows`` adds
 each row's outcome to the JSON.
+
+Beside the scores, ``goal named`` is the share of rows whose goal landmark the instruction names
+(found by the parsers' own `text.LandmarkMatcher`): a parser that grounds named landmarks can
+only beat it by guessing, so it bounds goal accuracy on the rows at hand. Some cities' rows
+often end at a landmark the text never names (its label hidden under a neighbour a few metres
+away, or text such as "go to the right then to the left").
 """
 from __future__ import annotations
 
@@ -35,6 +41,7 @@ from osm_map_server.environment import Environment, MapError, load_environment
 
 from ltl_parser_node.data import CityData, Example, load_city, split_by_trajectory
 from ltl_parser_node.metrics import RowScore, score_row, summarize
+from ltl_parser_node.text import LandmarkMatcher, words
 
 MODELS_DIR = Path(__file__).resolve().parents[4] / "models"
 """The repository's models/ folder: models/<city>/ (seq2seq) and models/<city>/baseline/."""
@@ -116,6 +123,15 @@ class Outcome:
     error: str | None  # "parse: ..." or "plan: ..." when the row failed
 
 
+def goal_named(env: Environment, examples: Sequence[Example]) -> list[bool]:
+    """Per row, whether the instruction names the trajectory's goal landmark."""
+    matcher = LandmarkMatcher.from_landmarks((lm.proposition, [lm.name, *lm.aliases])
+                                             for lm in env.landmarks)
+    goal = {lm.source_id: lm.proposition for lm in env.landmarks}
+    return [goal[ex.trajectory[-1]] in {m.proposition for m in matcher.find(words(ex.utterance))}
+            for ex in examples]
+
+
 class _Planner:
     """Plans on one map, remembering each (postfix, start) answer: rows repeat them a lot."""
 
@@ -154,14 +170,16 @@ def evaluate(parser, city_data: CityData, examples: Sequence[Example], env: Envi
     """Score ``parser`` on ``examples`` of a city whose map is ``env``.
 
     Returns the ``metrics.summarize`` keys plus ``parse_failures``, ``plan_failures``,
-    ``fallbacks`` (rows planned from a later candidate; 0 unless ``fallback``) and ``seconds``;
-    with ``rows``, also ``rows``: per row the utterance, true and planned landmarks, the planned
-    postfix, whether the goal was right, and the error.
+    ``fallbacks`` (rows planned from a later candidate; 0 unless ``fallback``), ``goal_named``
+    (the share of rows whose text names the goal) and ``seconds``; with ``rows``, also ``rows``:
+    per row the utterance, true and planned landmarks, the planned postfix, whether the goal was
+    right and named, and the error.
     """
     started = time.perf_counter()
     cells = _start_cells(city_data, examples, env)
     names = city_data.names_by_id
     planner = _Planner(env)
+    named = goal_named(env, examples)
     scores: list[RowScore] = []
     outcomes: list[Outcome] = []
     for ex in examples:
@@ -174,13 +192,14 @@ def evaluate(parser, city_data: CityData, examples: Sequence[Example], env: Envi
               "plan_failures": sum(o.error is not None and o.error.startswith("plan")
                                    for o in outcomes),
               "fallbacks": sum(bool(o.rank) for o in outcomes),
+              "goal_named": sum(named) / len(named) if named else 0.0,
               "seconds": round(time.perf_counter() - started, 3)}
     if rows:
         result["rows"] = [{"utterance": ex.utterance, "path_key": ex.path_key,
                            "truth": [names[i] for i in ex.trajectory],
                            "predicted": o.landmarks, "postfix": o.postfix,
-                           "goal_correct": sc.goal_correct, "error": o.error}
-                          for ex, o, sc in zip(examples, outcomes, scores)]
+                           "goal_correct": sc.goal_correct, "goal_named": n, "error": o.error}
+                          for ex, o, sc, n in zip(examples, outcomes, scores, named)]
     return result
 
 
@@ -240,6 +259,7 @@ def format_city(result: dict) -> str:
     """One city's figures as a small table."""
     rows = [("rows", f"{result['n']}"),
             ("goal-state accuracy", f"{100 * result['goal_accuracy']:.1f} %"),
+            ("goal named in the text", f"{100 * result['goal_named']:.1f} %"),
             ("edit distance", f"{result['edit_distance']:.2f}"),
             ("landmark precision", f"{result['precision']:.3f}"),
             ("landmark recall", f"{result['recall']:.3f}"),
@@ -257,13 +277,12 @@ def _city_label(city: str) -> str:
 
 
 def average(results: dict[str, dict]) -> dict:
-    """Mean over the cities that were scored (the paper's Avg): accuracy and edit distance."""
+    """Mean over the cities that were scored (the paper's Avg): accuracy, edit distance and the
+    share of goals named."""
     scored = [r for r in results.values() if "error" not in r]
-    if not scored:
-        return {"cities": 0, "goal_accuracy": 0.0, "edit_distance": 0.0}
+    keys = ("goal_accuracy", "edit_distance", "goal_named")
     return {"cities": len(scored),
-            "goal_accuracy": sum(r["goal_accuracy"] for r in scored) / len(scored),
-            "edit_distance": sum(r["edit_distance"] for r in scored) / len(scored)}
+            **{k: sum(r[k] for r in scored) / len(scored) if scored else 0.0 for k in keys}}
 
 
 def format_table_iv(results: dict[str, dict], label: str) -> str:
@@ -277,8 +296,11 @@ def format_table_iv(results: dict[str, dict], label: str) -> str:
     mean = average(results)
     ours = "".join(f"{'-':>{width + 1}}" if "error" in results[c]
                    else f"{100 * results[c]['goal_accuracy']:>{width + 1}.1f}" for c in cities)
+    named = "".join(f"{'-':>{width + 1}}" if "error" in results[c]
+                    else f"{100 * results[c]['goal_named']:>{width + 1}.1f}" for c in cities)
     lines = [header, f"{'ours: ' + label:<20}{ours}"
-             f"{100 * mean['goal_accuracy']:>7.1f}{mean['edit_distance']:>6.2f}"]
+             f"{100 * mean['goal_accuracy']:>7.1f}{mean['edit_distance']:>6.2f}",
+             f"{'goal named in text':<20}{named}{100 * mean['goal_named']:>7.1f}"]
     if mean["cities"] < len(cities):
         lines[1] += f"  (over the {mean['cities']} scored of {len(cities)} cities)"
     for kind, paper in PAPER_TABLE_IV.items():
@@ -292,14 +314,14 @@ def format_table_iv(results: dict[str, dict], label: str) -> str:
 
 def format_details(results: dict[str, dict]) -> str:
     """One line per city: rows, accuracy, edit distance, precision, recall, failures, time."""
-    lines = [f"{'city':<14}{'rows':>6}{'goal %':>8}{'ED':>6}{'prec':>7}{'recall':>7}"
+    lines = [f"{'city':<14}{'rows':>6}{'goal %':>8}{'named':>7}{'ED':>6}{'prec':>7}{'recall':>7}"
              f"{'fail':>6}{'fallb':>6}{'sec':>7}"]
     for city, r in results.items():
         if "error" in r:
             lines.append(f"{city:<14}  not scored: {r['error']}")
             continue
         lines.append(f"{city:<14}{r['n']:>6}{100 * r['goal_accuracy']:>8.1f}"
-                     f"{r['edit_distance']:>6.2f}{r['precision']:>7.3f}{r['recall']:>7.3f}"
+                     f"{100 * r['goal_named']:>7.1f}{r['edit_distance']:>6.2f}{r['precision']:>7.3f}{r['recall']:>7.3f}"
                      f"{r['failures']:>6}{r['fallbacks'] if r['fallback'] else '-':>6}"
                      f"{r['seconds']:>7.2f}")
     return "\n".join(lines)

@@ -421,11 +421,12 @@ class SemanticParser:
                 for score, toks in finished[:beam]]
 
     def parse(self, text: str, beam: int = 20) -> list[Candidate]:
-        """The n-best postfix formulas for an instruction, best first (all well formed)."""
+        """The n-best formulas for an instruction, best first, all well formed and each meaning
+        something different: see `merge_equivalent`."""
         _one_blas_thread()
         self.network.eval()
         with torch.inference_mode():
-            return self.beam_search(self.encode_input(text), beam)
+            return merge_equivalent(self.beam_search(self.encode_input(text), beam))
 
     def mentions(self, text: str) -> list[str]:
         """Propositions of the landmarks the instruction names, in order of first mention."""
@@ -465,6 +466,20 @@ class SemanticParser:
         parser.network.load_state_dict(weights)
         parser.network.eval()
         return parser
+
+
+def merge_equivalent(candidates: Sequence[Candidate]) -> list[Candidate]:
+    """Candidates that ltl.simplify makes equal (F G F x, G F x, F G x ...: on finite traces all
+    "end at x") become one, written in its simplest form and scored by its likeliest spelling.
+    The beam spends many slots on such spellings; merged, the n-best shows real alternatives.
+    (Summing the spellings' probabilities instead was measured: it promotes anchored readings
+    that the start does not satisfy, and lost 0.2 points of dev goal accuracy on average.)"""
+    best: dict[str, float] = {}
+    for c in candidates:
+        simplest = ltl.simplify(ltl.parse_postfix(c.postfix))
+        key = c.postfix if simplest in (ltl.TRUE, ltl.FALSE) else ltl.to_postfix(simplest)
+        best[key] = max(best.get(key, -np.inf), c.score)
+    return [Candidate(key, score) for key, score in sorted(best.items(), key=lambda kv: -kv[1])]
 
 
 @lru_cache(maxsize=None)
