@@ -60,3 +60,17 @@ def test_abbreviations_and_ampersands_read_as_the_full_words():
     matcher = LandmarkMatcher({"at_36th_st": ["36th St"], "at_noodles_company": ["Noodles & Company"]})
     assert encode_text("from 36th Street go to Noodles and Company", matcher).mentioned == [
         "at_36th_st", "at_noodles_company"]
+
+
+def test_ways_of_saying_keep_away_read_as_avoid_but_names_and_stops_do_not():
+    for text in ("keeping clear of the War Memorial", "without ever touching the War Memorial",
+                 "make sure you never enter the War Memorial", "bypassing War Memorial",
+                 "stay away from War Memorial", "please don't fly over the War Memorial"):
+        tokens = encode_text(text, MATCHER).tokens
+        assert "avoid" in tokens and tokens[-1] == LANDMARK_TOKEN, (text, tokens)
+        assert not {"clear", "touching", "enter", "bypassing", "away", "fly"} & set(tokens)
+    assert encode_text("pass Harvard without stopping", MATCHER).tokens == (
+        "pass", LANDMARK_TOKEN, "without", "stopping")
+    keep_out = LandmarkMatcher({"at_keep_out_fence": ["Keep Out Fence"]})
+    assert encode_text("go to the Keep Out Fence", keep_out).tokens == (
+        "go", "to", "the", LANDMARK_TOKEN)

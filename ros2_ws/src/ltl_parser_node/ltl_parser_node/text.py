@@ -8,6 +8,12 @@ ASCII words and landmark mentions are found by fuzzy matching word n-grams again
 (and aliases, and the distinctive parts of names). Each mention becomes one placeholder word
 whose landmark the decoder can point at.
 
+English has many ways to say "keep away from X" ("stay clear of", "without ever entering",
+"bypassing", ...), and a few hundred training rows hold only some of them; words the training
+rows never had reach the encoder as the unknown word. So the ordinary words of an instruction are
+also normalised: every such phrase becomes the one word "avoid" (`AVOID_PHRASES`), which the
+training rows do hold.
+
 Fuzzy lookup uses a symmetric-deletion index (as in SymSpell): every key with up to ``d``
 characters deleted is indexed, so a query only probes its own deletions, which keeps a parse
 within a millisecond or so instead of comparing every n-gram with every name.
@@ -47,6 +53,44 @@ def words(text: str) -> list[str]:
     ascii_text = unicodedata.normalize("NFKD", text).encode("ascii", "ignore").decode()
     ascii_text = re.sub(r"['\u2019`]", "", ascii_text.lower())
     return [_ABBREVIATIONS.get(w, w) for w in re.findall(r"[a-z0-9]+|&", ascii_text)]
+
+
+_AVOID_VERBS = ("avoid", "avoids", "avoiding", "avoided", "bypass", "bypasses", "bypassing",
+                "evade", "evades", "evading", "dodge", "dodging", "shun", "shunning",
+                "circumvent", "circumventing", "skirt", "skirting")
+_KEEP_AWAY = tuple(f"{verb} {away}" for verb in ("stay", "stays", "staying", "keep", "keeps",
+                                                 "keeping", "steer", "steering", "remain")
+                   for away in ("away from", "clear of", "out of", "off", "far from"))
+_DONT = ("do not", "dont", "never", "please do not", "please dont", "without", "without ever",
+         "not")
+_ENTRY_VERBS = ("enter", "entering", "touch", "touching", "cross", "crossing", "visit",
+                "visiting", "pass through", "passing through", "pass over", "passing over",
+                "go through", "going through", "go over", "going over", "go near", "going near",
+                "go into", "going into", "fly over", "flying over", "fly through",
+                "flying through", "fly near", "flying near", "fly into", "flying into",
+                "get near", "getting near", "approach", "approaching", "pass", "passing",
+                "go to", "going to", "fly to", "flying to", "go by", "going by")
+AVOID_PHRASES: frozenset[tuple[str, ...]] = frozenset(
+    tuple(phrase.split()) for phrase in (*_AVOID_VERBS, *_KEEP_AWAY,
+                                         *(f"{d} {e}" for d in _DONT for e in _ENTRY_VERBS)))
+"""Word sequences that mean "keep away from what follows", each read as the word "avoid"."""
+_LONGEST_AVOID = max(map(len, AVOID_PHRASES))
+
+
+def canonical_avoid(ws: Sequence[str]) -> list[str]:
+    """The words with every `AVOID_PHRASES` phrase (longest first) replaced by "avoid"."""
+    out: list[str] = []
+    i = 0
+    while i < len(ws):
+        for n in range(min(_LONGEST_AVOID, len(ws) - i), 0, -1):
+            if tuple(ws[i:i + n]) in AVOID_PHRASES:
+                out.append("avoid")
+                i += n
+                break
+        else:
+            out.append(ws[i])
+            i += 1
+    return out
 
 
 def allowed_edits(key: str) -> int:
@@ -199,23 +243,25 @@ class EncodedText:
 
 
 def encode_text(text: str, matcher: LandmarkMatcher) -> EncodedText:
-    """Normalise an instruction and replace landmark mentions by placeholders."""
+    """Normalise an instruction, replace landmark mentions by placeholders and the words between
+    them by their canonical form (`canonical_avoid`)."""
     ws = words(text)
     tokens: list[str] = []
     landmarks: list[str | None] = []
     inexact: list[bool] = []
     position = 0
+
+    def ordinary(between: Sequence[str]) -> None:
+        plain = canonical_avoid(between)
+        tokens.extend(plain)
+        landmarks.extend([None] * len(plain))
+        inexact.extend([False] * len(plain))
+
     for m in matcher.find(ws):
-        for w in ws[position:m.start]:
-            tokens.append(w)
-            landmarks.append(None)
-            inexact.append(False)
+        ordinary(ws[position:m.start])
         tokens.append(LANDMARK_TOKEN)
         landmarks.append(m.proposition)
         inexact.append(m.partial or m.edits > 0)
         position = m.end
-    for w in ws[position:]:
-        tokens.append(w)
-        landmarks.append(None)
-        inexact.append(False)
+    ordinary(ws[position:])
     return EncodedText(tuple(tokens), tuple(landmarks), tuple(inexact))

@@ -1,0 +1,80 @@
+"""Does the Helsinki parser keep "never over X" clauses phrased in words it never trained on?
+
+Two sets of instructions, each asking to reach a goal while keeping away from another landmark:
+- the human paraphrases of "always avoid a" in lang2ltl-symbolic (pattern global_avoidance, one
+  landmark), with a Helsinki landmark for ``a`` and a goal added before or after;
+- the synthetic annotator's held-out template set B, trajectories with an avoid clause.
+For each, the share of top parses holding ``G !x`` for the landmark to avoid, and holding the
+goal. The lang2ltl formulas are never read: only which landmark the text asks to avoid.
+
+    .venv/bin/python bench/avoid_phrasings.py [--model models/helsinki] [--raw]
+
+``--raw`` reads the words as they are, without `text.canonical_avoid`, for comparison.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import random
+import re
+from pathlib import Path
+from typing import Sequence
+
+from ltl_parser_node import text
+from ltl_parser_node.annotate import annotate
+from ltl_parser_node.model import SemanticParser
+from ltl_planner_node import ltl
+from osm_map_server.environment import load_environment
+
+ROOT = Path(__file__).resolve().parents[1]
+LANG2LTL = ROOT.parent / "shared" / "data" / "lang2ltl-symbolic" / "symbolic_batch12_noperm.csv"
+FORMS = ("Go to the {goal}, {avoid}.", "{avoid}. Fly to the {goal}.")
+
+
+def lang2ltl_cases(names: Sequence[str], path: Path) -> list[tuple[str, str, str]]:
+    """(instruction, goal, landmark to avoid) from each one-landmark global_avoidance row."""
+    rng = random.Random(0)
+    cases = []
+    with path.open(newline="", encoding="utf-8") as f:
+        rows = [r for r in csv.DictReader(f)
+                if r["pattern_type"] == "global_avoidance" and r["props"] == "['a']"]
+    for row in rows:
+        for form in FORMS:
+            goal, avoid = rng.sample(list(names), 2)
+            phrase = re.sub(r"\ba\b", avoid, row["utterance"])
+            cases.append((form.format(goal=goal, avoid=phrase), goal, avoid))
+    return cases
+
+
+def template_b_cases(env) -> list[tuple[str, str, str]]:
+    return [(u, a.intent.waypoints[-1], a.intent.avoid) for a in annotate(env, 100, 1, "B")
+            if a.intent.avoid is not None for u in a.utterances]
+
+
+def score(parser: SemanticParser, cases: list[tuple[str, str, str]]) -> str:
+    kept = reached = 0
+    for instruction, goal, avoid in cases:
+        best = parser.parse(instruction)[0].postfix
+        kept += f"{ltl.proposition(avoid)} ! G" in best
+        reached += ltl.proposition(goal) in best.split()
+    n = len(cases)
+    return f"avoid kept {kept}/{n} ({100 * kept / n:.0f}%), goal in formula {reached}/{n}"
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--model", type=Path, default=ROOT / "models" / "helsinki")
+    ap.add_argument("--lang2ltl", type=Path, default=LANG2LTL)
+    ap.add_argument("--raw", action="store_true", help="without text.canonical_avoid")
+    args = ap.parse_args(argv)
+    if args.raw:
+        text.canonical_avoid = list
+    env = load_environment("helsinki")
+    parser = SemanticParser.load(args.model)
+    human = lang2ltl_cases(list(env.names.values()), args.lang2ltl)
+    print(f"lang2ltl global avoidance: {score(parser, human)}")
+    print(f"template set B:            {score(parser, template_b_cases(env))}")
+
+
+if __name__ == "__main__":
+    main()
