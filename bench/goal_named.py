@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Sequence
 
 from ltl_parser_node.data import load_city_dir, split_by_trajectory
-from ltl_parser_node.evaluate import city_dirs, city_environment, goal_named
+from ltl_parser_node.evaluate import city_dirs, city_environment, goal_named, landmark_matcher
 from ltl_parser_node.text import LandmarkMatcher, words
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "rss2020-osm"
@@ -30,8 +30,7 @@ def last_named(matcher: LandmarkMatcher, utterance: str) -> str | None:
 def city_figures(directory: Path) -> dict[str, float]:
     city = load_city_dir(directory)
     env = city_environment(city.landmarks_path)
-    matcher = LandmarkMatcher.from_landmarks((lm.proposition, [lm.name, *lm.aliases])
-                                             for lm in env.landmarks)
+    matcher = landmark_matcher(env)
     goal = {lm.source_id: lm.proposition for lm in env.landmarks}
     train, dev = split_by_trajectory(city.examples)
     ends_after: dict[str | None, Counter] = defaultdict(Counter)

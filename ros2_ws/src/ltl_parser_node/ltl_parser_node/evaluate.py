@@ -123,10 +123,15 @@ class Outcome:
     error: str | None  # "parse: ..." or "plan: ..." when the row failed
 
 
+def landmark_matcher(env: Environment) -> LandmarkMatcher:
+    """The matcher of a map's landmark names and aliases, as the parsers read them."""
+    return LandmarkMatcher.from_landmarks((lm.proposition, [lm.name, *lm.aliases])
+                                          for lm in env.landmarks)
+
+
 def goal_named(env: Environment, examples: Sequence[Example]) -> list[bool]:
     """Per row, whether the instruction names the trajectory's goal landmark."""
-    matcher = LandmarkMatcher.from_landmarks((lm.proposition, [lm.name, *lm.aliases])
-                                             for lm in env.landmarks)
+    matcher = landmark_matcher(env)
     goal = {lm.source_id: lm.proposition for lm in env.landmarks}
     return [goal[ex.trajectory[-1]] in {m.proposition for m in matcher.find(words(ex.utterance))}
             for ex in examples]
