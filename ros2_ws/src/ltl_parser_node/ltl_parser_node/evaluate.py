@@ -318,7 +318,8 @@ def format_table_iv(results: dict[str, dict], label: str) -> str:
 
 
 def format_details(results: dict[str, dict]) -> str:
-    """One line per city: rows, accuracy, edit distance, precision, recall, failures, time."""
+    """One line per city: rows, accuracy, goals named, edit distance, precision, recall,
+    failures, time."""
     lines = [f"{'city':<14}{'rows':>6}{'goal %':>8}{'named':>7}{'ED':>6}{'prec':>7}{'recall':>7}"
              f"{'fail':>6}{'fallb':>6}{'sec':>7}"]
     for city, r in results.items():
@@ -326,7 +327,8 @@ def format_details(results: dict[str, dict]) -> str:
             lines.append(f"{city:<14}  not scored: {r['error']}")
             continue
         lines.append(f"{city:<14}{r['n']:>6}{100 * r['goal_accuracy']:>8.1f}"
-                     f"{100 * r['goal_named']:>7.1f}{r['edit_distance']:>6.2f}{r['precision']:>7.3f}{r['recall']:>7.3f}"
+                     f"{100 * r['goal_named']:>7.1f}{r['edit_distance']:>6.2f}"
+                     f"{r['precision']:>7.3f}{r['recall']:>7.3f}"
                      f"{r['failures']:>6}{r['fallbacks'] if r['fallback'] else '-':>6}"
                      f"{r['seconds']:>7.2f}")
     return "\n".join(lines)

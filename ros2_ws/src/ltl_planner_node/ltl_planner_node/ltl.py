@@ -444,8 +444,9 @@ def describe(f: Formula, names: Mapping[str, str] | None = None) -> str:
         if op == "X":
             return f"next, {say(g[1])}"
         if op == "F":
-            if g[1][0] == "G" and isinstance(g[1][1], str):  # F G p: p at the trace's end
-                return f"ending at {name(g[1][1])}"
+            inner = g[1]
+            if isinstance(inner, tuple) and inner[0] == "G" and isinstance(inner[1], str):
+                return f"ending at {name(inner[1])}"  # F G p: p holds at the trace's end
             return f"eventually {say(g[1])}"
         if op == "G":
             inner = g[1]
