@@ -6,6 +6,7 @@ available here), and optionally fly one instruction to completion.
     .venv/bin/python bringup.py --only sitl,bridge            # the vehicle's computer ...
     .venv/bin/python bringup.py --only map_server,planner,parser   # ... and the ground station
     .venv/bin/python bringup.py --send "Fly to the Ateneum"   # join a running graph, send, wait
+    .venv/bin/python bringup.py --autopilot tcp:127.0.0.1:5760   # fly ArduCopter/PX4, no drone-sitl
 
 Every process shares one ROS_DOMAIN_ID (honoured when set, else picked and printed) with
 discovery limited to this host. Parameters come from one YAML file per environment
@@ -41,7 +42,7 @@ NODES = {"sitl": "drone-sitl", "map_server": "map_server", "planner": "planner",
          "parser": "parser", "bridge": "bridge"}
 ROS_NODES = [n for n in NODES if n != "sitl"]
 SUPERVISOR_NAME = "bringup"  # the supervisor's own node name; `--send` joins as bringup_send
-MISSION_ENDS = ("done", "failed", "replaced")  # /mission/status states that end a flight
+MISSION_ENDS = ("done", "failed", "replaced", "aborted")  # /mission/status: a flight's end
 
 
 def pick_domain_id() -> int:
@@ -94,12 +95,33 @@ def write_ros_params(config: dict[str, Any], out: Path) -> Path:
     return out
 
 
-def sitl_argv(config: dict[str, Any], address: str, home: tuple[float, float]) -> list[str]:
+def sitl_argv(config: dict[str, Any], address: str, home: tuple[float, float],
+              fence_radius: float) -> list[str]:
+    """drone-sitl's command line: the config's `sitl` flags (a list repeats its flag), with
+    a circle fence (FENCE_RADIUS) wide enough for the whole map, as an operator would set it."""
     argv = [str(BIN / NODES["sitl"]), "--address", address,
-            "--home", f"{home[0]:.7f},{home[1]:.7f},0"]
+            "--home", f"{home[0]:.7f},{home[1]:.7f},0",
+            "--param", f"FENCE_RADIUS={min(10_000, fence_radius):.0f}"]
     for key, value in config["sitl"].items():
-        argv += [f"--{key.replace('_', '-')}", str(value)]
+        for one in value if isinstance(value, list) else [value]:
+            argv += [f"--{key.replace('_', '-')}", str(one)]
     return argv
+
+
+def parse_autopilot(address: str) -> str:
+    """An external vehicle's MAVLink address, as pymavlink takes it: tcp:HOST:PORT,
+    udpin:HOST:PORT, udpout:HOST:PORT, or a serial device (/dev/ttyACM0, /dev/ttyUSB0,57600,
+    COM3)."""
+    kind, _, rest = address.partition(":")
+    if kind in ("tcp", "udpin", "udpout", "udp"):
+        host, _, port = rest.rpartition(":")
+        if host and port.isdigit() and 0 < int(port) < 65536:
+            return address
+    elif address.startswith("/dev/") or address.upper().startswith("COM"):
+        return address
+    raise argparse.ArgumentTypeError(
+        f"bad autopilot address {address!r}: expected tcp:HOST:PORT, udpin:HOST:PORT, "
+        "udpout:HOST:PORT or a serial device such as /dev/ttyACM0 or /dev/ttyUSB0,57600")
 
 
 # --------------------------------------------------------------------------- processes
@@ -191,19 +213,31 @@ class ChildDied(RuntimeError):
 
 
 def build_graph(only: list[str], config: dict[str, Any], env_spec: str, run_dir: Path,
-                mavlink_port: int) -> Graph:
+                mavlink_port: int, autopilot: str | None = None) -> Graph:
+    """The children: drone-sitl on a local UDP port and the bridge pointed at it, or with
+    `autopilot` no simulator and the bridge pointed at that vehicle."""
     params = write_ros_params(config, run_dir / "params.yaml")
     graph = Graph()
     for name in only:
         if name == "sitl":
+            env = load_environment_cached(env_spec)
             home = environment_home(env_spec)
-            argv = sitl_argv(config, f"udpin:127.0.0.1:{mavlink_port}", home)
+            argv = sitl_argv(config, f"udpin:127.0.0.1:{mavlink_port}", home,
+                             map_reach(env) + 50.0)
         else:
             argv = [str(BIN / NODES[name]), "--ros-args", "--params-file", str(params)]
             if name == "bridge":
-                argv += ["-p", f"mavlink_address:=udpout:127.0.0.1:{mavlink_port}"]
+                address = autopilot or f"udpout:127.0.0.1:{mavlink_port}"
+                argv += ["-p", f"mavlink_address:={address}"]
         graph.children.append(Child(name, argv, run_dir / f"{name}.log"))
     return graph
+
+
+def map_reach(env) -> float:
+    """The farthest the map's region reaches from its home cell, m."""
+    home = env.graph.nodes[env.home_cell]["enu"]
+    return max((((e - home[0]) ** 2 + (n - home[1]) ** 2) ** 0.5 for e, n in env.region),
+               default=0.0)
 
 
 def environment_home(env_spec: str) -> tuple[float, float]:
@@ -408,6 +442,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                     help="start nothing: send TEXT to the running graph in ROS_DOMAIN_ID, wait")
     ap.add_argument("--only", help=f"comma-separated subset of {','.join(NODES)}")
     ap.add_argument("--config", type=Path, help="parameters YAML (default: per environment)")
+    ap.add_argument("--autopilot", type=parse_autopilot, metavar="ADDRESS",
+                    help="fly this external vehicle instead of starting drone-sitl: "
+                         "tcp:HOST:PORT (ArduCopter SITL: tcp:127.0.0.1:5760), udpin:HOST:PORT "
+                         "(PX4 SITL: udpin:0.0.0.0:14540), udpout:HOST:PORT, or a serial "
+                         "device (/dev/ttyACM0, /dev/ttyUSB0,57600)")
     ap.add_argument("--mavlink-port", type=int,
                     help="UDP port between bridge and SITL (default: a free one; with --only "
                          "split across two bringups, give both the same port)")
@@ -430,10 +469,15 @@ def main(argv: list[str] | None = None) -> int:
         print(f"ROS_DOMAIN_ID={domain_id}  (export it in another terminal to join this graph)")
     if args.send:
         return run_send(args)
-    only = args.only.split(",") if args.only else list(NODES)
+    only = args.only.split(",") if args.only else [
+        n for n in NODES if not (args.autopilot and n == "sitl")]
     unknown = sorted(set(only) - set(NODES))
     if unknown:
         print(f"error: unknown node(s) {unknown}; choose from {','.join(NODES)}", file=sys.stderr)
+        return 2
+    if args.autopilot and "sitl" in only:
+        print("error: --autopilot flies an external vehicle: drop sitl from --only",
+              file=sys.stderr)
         return 2
     run_dir = args.run_dir or ROOT / "runs" / time.strftime("%Y%m%d-%H%M%S")
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -441,7 +485,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.speedup:
         config["sitl"]["speedup"] = args.speedup
     port = args.mavlink_port or free_udp_port()
-    graph = build_graph(only, config, args.env, run_dir, port)
+    graph = build_graph(only, config, args.env, run_dir, port, args.autopilot)
     signal.signal(signal.SIGTERM, _interrupt)
     print(f"starting {', '.join(only)} (logs in {run_dir}, parameters from {config['path']})")
     graph.start(os.environ.copy())

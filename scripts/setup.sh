@@ -29,14 +29,16 @@ done
 
 interfaces=ros2_ws/src/drone_ltl_interfaces
 stamp=.venv/.installed
-want=$(cat requirements.txt ros2_ws/src/*/setup.py ros2_ws/src/*/package.xml \
-  "$interfaces/CMakeLists.txt" "$interfaces"/msg/* "$interfaces"/action/* | sha1sum | cut -d' ' -f1)
+want=$(cat requirements.txt requirements-nodeps.txt ros2_ws/src/*/setup.py \
+  ros2_ws/src/*/package.xml "$interfaces/CMakeLists.txt" "$interfaces"/msg/* "$interfaces"/action/* \
+  | sha1sum | cut -d' ' -f1)
 if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
   exit 0
 fi
 [ -x .venv/bin/python ] || python3 -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip
 .venv/bin/python -m pip install -q -r requirements.txt
+.venv/bin/python -m pip install -q --no-deps -r requirements-nodeps.txt
 for setup_py in ros2_ws/src/*/setup.py; do
   pkg=$(dirname "$setup_py")
   .venv/bin/python -m pip install -q --no-deps --no-build-isolation -e "$pkg" >/dev/null 2>&1 \

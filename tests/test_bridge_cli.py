@@ -114,3 +114,19 @@ def test_fly_over_tcp_as_with_arducopter_sitl(spawn, tmp_path) -> None:
                    "--connect-timeout", "30")
     assert done.returncode == 0, done.stderr + done.stdout
     assert [e["seq"] for e in events(done.stdout) if e["event"] == "reached"] == [1, 2, 3, 4, 5]
+
+
+def test_fly_a_px4_vehicle_with_its_modes_and_take_off_sequence(spawn, tmp_path) -> None:
+    """drone-sitl as PX4 (--autopilot px4): the client reads PX4 from the heartbeat, uploads
+    without a home item (PX4's item 0 is the take-off), arms and switches to AUTO.MISSION."""
+    address, _ = start_sitl(spawn, *FAST, "--autopilot", "px4", "--request-style", "px4")
+    done = run_cli("fly", "--address", address, "--waypoints", str(small_route(tmp_path)),
+                   "--altitude", "10", "--json", "--connect-timeout", "30")
+    assert done.returncode == 0, done.stderr + done.stdout
+    log = events(done.stdout)
+    assert any("(PX4)" in e.get("message", "") for e in log if e["event"] == "log")
+    upload = next(e for e in log if e["event"] == "upload")
+    assert upload["items"] == 5 and upload["requests"] == ["MISSION_REQUEST_INT"]
+    reached = [(e["seq"], e["command"]) for e in log if e["event"] == "reached"]
+    assert reached == [(0, "TAKEOFF"), (1, "WAYPOINT"), (2, "WAYPOINT"), (3, "WAYPOINT"),
+                       (4, "LAND")]

@@ -12,11 +12,16 @@ import pytest
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path as PathMsg
 from sensor_msgs.msg import NavSatFix
+from rcl_interfaces.srv import ListParameters
 from std_msgs.msg import String
+from std_srvs.srv import Trigger
 
 from drone_bridge import interfaces
 from ltl_planner_node.interfaces import path_cells
 from ltl_planner_node.planner import plan
+from drone_bridge.fence import FenceError, check_mission_clear, fence_items, fence_zones
+from drone_bridge.mission import mission_from_path
+from drone_bridge.vehicle import Vehicle
 from osm_map_server.environment import load_environment
 from osm_map_server.interfaces import check_keys, environment_to_json
 from ros_graph import LATCHED, shared_data, spin_until
@@ -57,16 +62,19 @@ class Graph:
                    TIMEOUT, f"/drone/status link {state!r}")
 
     def send_plan(self, plan_id: str, cells: list[int], sec: int, frame: str = "map",
-                  cycle: list[int] | None = None) -> None:
+                  cycle: list[int] | None = None, avoid: list[str] = ()) -> None:
         """/plan/result then /plan/path with the same stamp, as the planner does (a `cycle`:
-        the plan is a lasso, its path the way in then one lap)."""
+        the plan is a lasso, its path the way in then one lap): the task is "eventually the
+        last cell's landmark", and never each proposition in `avoid`."""
         spin_until(self.node, lambda: self.path_pub.get_subscription_count() > 0, TIMEOUT,
                    "the bridge subscribed to /plan/path")
         g = self.env.graph
         landmarks = lambda part: [g.nodes[c]["landmark"] for c in part  # noqa: E731
                                   if g.nodes[c]["landmark"]]
+        goal = sorted(g.nodes[cells[-1]]["props"])[0] if g.nodes[cells[-1]]["props"] else "true"
+        postfix = " ".join([goal, "F", *(f"{p} ! G &" for p in avoid)])
         result = {
-            "id": plan_id, "postfix": "x F", "infix": "F x", "landmarks": landmarks(cells),
+            "id": plan_id, "postfix": postfix, "infix": postfix, "landmarks": landmarks(cells),
             "cells": cells, "cost": 1.0, "start": cells[0], "stamp": {"sec": sec, "nanosec": 7},
             "error": None, "superseded": False, "semantics": "infinite" if cycle else "finite",
             "cycle": cycle or [], "cycle_landmarks": landmarks(cycle or []),
@@ -160,12 +168,16 @@ def test_new_plan_replaces_the_running_one_and_the_link_comes_back(spawn, ros_no
     sitl.stop()
     graph.wait_link("lost")
     assert graph.drone[-1]["error"]
+    # not the stale "AUTO, armed" of before the outage: unknown, and how old the last word is
+    assert (graph.drone[-1]["mode"], graph.drone[-1]["armed"]) == ("UNKNOWN", None)
+    assert graph.drone[-1]["on_ground"] is None and graph.drone[-1]["age"] > 1.0
+    assert "link lost at item" in graph.wait_state("second", "link_lost")["error"]
     # a vehicle comes back on the same port: the bridge reconnects by itself and flies again
     start_sitl(spawn, env, port, "--speedup", "50")
     graph.wait_link("connected")
     assert graph.drone[-1]["reconnects"] >= 1
     failed = graph.wait_state("second", "failed")
-    assert "disarmed" in failed["error"]
+    assert "restarted" in failed["error"], failed  # the vehicle's boot clock went back
     graph.send_plan("third", route_to(env, by_distance[0]), sec=202)
     assert graph.wait_state("third", "done", "failed")["state"] == "done", bridge.output()
     assert bridge.popen.poll() is None, bridge.output()
@@ -208,3 +220,114 @@ def test_bridge_flies_a_patrol_as_a_looping_mission(spawn, ros_node, env, tmp_pa
     jumps = [item for item in items if item["command"] == 177]
     assert len(jumps) == 1 and jumps[0]["params"][1] == 1  # repeated once: two laps
     assert bridge.popen.poll() is None, bridge.output()
+
+
+def call(node, name: str) -> Trigger.Response:
+    client = node.create_client(Trigger, name)
+    spin_until(node, lambda: client.service_is_ready(), TIMEOUT, f"the {name} service")
+    future = client.call_async(Trigger.Request())
+    spin_until(node, future.done, TIMEOUT, f"the {name} answer")
+    return future.result()
+
+
+def clear_avoid_zone(env, cells: list[int], margin: float):
+    """A landmark off the route whose fence (cells + margin) the route stays clear of."""
+    mission = mission_from_path([env.graph.nodes[c]["enu"] for c in cells], env.frame, 10.0)
+    for landmark in env.landmarks:
+        zones = fence_zones(env, [landmark.proposition], margin)
+        try:
+            check_mission_clear(mission, zones)
+        except FenceError:
+            continue
+        return landmark, zones
+    pytest.skip("no landmark of this map lies clear of the route")
+
+
+def test_avoid_clauses_become_a_fence_and_abort_and_return_home_work(spawn, ros_node,
+                                                                     env) -> None:
+    bridge, _, port = start(spawn, env, "--speedup", "4", fence_margin=3.0)
+    graph = Graph(ros_node, env)
+    graph.wait_link("connected")
+    far = max(env.landmarks, key=lambda lm: nx.shortest_path_length(
+        env.graph, env.home_cell, lm.cell, weight="length"))
+    cells = route_to(env, far)
+    avoided, zones = clear_avoid_zone(env, cells, 3.0)
+    # ArduCopter's default FENCE_TYPE 7 brings a 300 m circle along: refused before arming
+    graph.send_plan("too-far", cells, sec=399, avoid=[avoided.proposition])
+    refused = graph.wait_state("too-far", "failed")["error"]
+    assert "outside the vehicle's circle fence (FENCE_RADIUS 300 m" in refused, refused
+    assert not graph.drone[-1]["armed"]
+    other = Vehicle(f"udpout:127.0.0.1:{port}")  # as an operator would widen it
+    other.connect(30.0)
+    other.conn.mav.param_set_send(1, 1, b"FENCE_RADIUS", 5000.0, 9)
+    spin_until(ros_node, lambda: other.read_param("FENCE_RADIUS") == 5000.0, TIMEOUT,
+               "FENCE_RADIUS 5000")
+    graph.send_plan("fenced", cells, sec=400, avoid=[avoided.proposition])
+    flying = graph.wait_state("fenced", "flying")
+    assert flying["fence_items"] == len(fence_items(zones)) > 0
+    # the fence is on the vehicle: another ground station reads it back
+    stored, _ = other.fence.download()
+    assert len(stored) == len(fence_items(zones))
+    assert all(a.same_as(b) for a, b in zip(fence_items(zones), stored))
+    # /drone/abort holds (GUIDED); the mission ends "aborted" and its fence is taken off
+    abort = call(ros_node, "/drone/abort")
+    assert abort.success and "GUIDED" in abort.message, abort.message
+    assert "hold requested" in graph.wait_state("fenced", "aborted")["error"]
+    spin_until(ros_node, lambda: len(other.fence.download()[0]) == 0, TIMEOUT,
+               "the fence to be cleared")
+    other.close()
+    home = call(ros_node, "/drone/return_home")
+    assert home.success and "RTL" in home.message, home.message
+    spin_until(ros_node, lambda: graph.drone[-1]["on_ground"] and not graph.drone[-1]["armed"],
+               TIMEOUT, "the vehicle back home, landed and disarmed")
+    home_lat, home_lon = env.graph.nodes[env.home_cell]["latlon"]
+    assert abs(graph.drone[-1]["lat"] - home_lat) < 1e-4, graph.drone[-1]
+    assert bridge.popen.poll() is None, bridge.output()
+
+
+def test_navsatfix_carries_the_altitude_and_a_covariance(spawn, ros_node, env) -> None:
+    start(spawn, env, "--speedup", "10")
+    graph = Graph(ros_node, env)
+    spin_until(ros_node, lambda: len(graph.fixes) >= 2, TIMEOUT, "/drone/fix")
+    fix = graph.fixes[-1]
+    assert fix.altitude == pytest.approx(10.0, abs=0.05)  # the SITL's home is at 10 m AMSL
+    assert fix.position_covariance_type == NavSatFix.COVARIANCE_TYPE_DIAGONAL_KNOWN
+    assert fix.position_covariance[0] == pytest.approx(0.3 ** 2)  # GPS_RAW_INT h_acc 300 mm
+    assert fix.position_covariance[8] == pytest.approx(0.5 ** 2)
+
+
+def test_the_signing_key_comes_from_a_file_and_is_no_parameter(spawn, ros_node, env,
+                                                               tmp_path) -> None:
+    key_file = tmp_path / "key"
+    key_file.write_text(("42" * 32) + "\n")
+    port = free_udp_port()
+    start_sitl(spawn, env, port, "--signing-key", "42" * 32, "--signing-store",
+               str(tmp_path / "store.json"))
+    spawn(BRIDGE, "--ros-args", "-p", f"mavlink_address:=udpout:127.0.0.1:{port}",
+          "-p", f"signing_key_file:={key_file}", name="bridge")
+    graph = Graph(ros_node, env)
+    graph.wait_link("connected")
+    names = ros_node.create_client(ListParameters, "/bridge/list_parameters")
+    spin_until(ros_node, names.service_is_ready, TIMEOUT, "the bridge's parameter service")
+    future = names.call_async(ListParameters.Request())
+    spin_until(ros_node, future.done, TIMEOUT, "the parameter list")
+    listed = future.result().result.names
+    assert "signing_key_file" in listed and "signing_key" not in listed
+    bad = spawn(BRIDGE, "--ros-args", "-r", "__node:=bridge_bad", "-p",
+                f"signing_key_file:={tmp_path / 'missing'}", name="bridge-bad")
+    assert bad.popen.wait(timeout=TIMEOUT) != 0
+    assert "signing_key_file" in bad.output() and "42" * 4 not in bad.output()
+
+
+def test_the_bridge_flies_a_px4_vehicle_in_px4_modes(spawn, ros_node, env) -> None:
+    bridge, _, _ = start(spawn, env, "--speedup", "50", "--autopilot", "px4",
+                         "--request-style", "px4")
+    graph = Graph(ros_node, env)
+    graph.wait_link("connected")
+    graph.send_plan("px4", route_to(env, env.landmarks[0]), sec=500)
+    status = graph.wait_state("px4", "done", "failed")
+    assert status["state"] == "done", (status, bridge.output())
+    assert status["items_reached"] == list(range(status["total"]))  # no home item on PX4
+    assert status["landmarks_reached"][-1] == env.landmarks[0].name
+    modes = {d["mode"] for d in graph.drone}
+    assert graph.drone[-1]["autopilot"] == "PX4" and "AUTO.MISSION" in modes, modes

@@ -5,9 +5,12 @@ from __future__ import annotations
 import os
 import re
 import signal
+import socket
 
 import bringup
+from test_bringup import helsinki  # noqa: F401 (the fixture)
 from test_bringup import READY, instruct, mission_end, start_bringup, wait_output
+from test_mission_protocol import SITL
 
 
 def children_pids(output: str) -> dict[str, int]:
@@ -74,3 +77,28 @@ def test_two_bringups_with_disjoint_nodes_fly_together(tmp_path) -> None:
         sup.close()
         vehicle.stop(timeout=30)
         ground.stop(timeout=30)
+
+
+def test_bringup_flies_an_external_autopilot_started_by_hand(spawn, tmp_path, helsinki) -> None:
+    """`--autopilot ADDRESS` starts no drone-sitl: here one is started by hand on TCP, as
+    ArduCopter SITL serves tcp:127.0.0.1:5760, and one instruction is flown to its end."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    lat, lon = helsinki.graph.nodes[helsinki.home_cell]["latlon"]
+    spawn(SITL, "--address", f"tcpin:127.0.0.1:{port}", "--home", f"{lat},{lon},12",
+          "--speedup", "25", "--param", "FENCE_RADIUS=5000", name="drone-sitl")
+    run_dir = tmp_path / "external"
+    proc = start_bringup(run_dir, "--autopilot", f"tcp:127.0.0.1:{port}", "--instruction",
+                         "Fly to the Ateneum")
+    code = proc.popen.wait(timeout=400)
+    out = proc.output()
+    assert code == 0, out
+    assert "started sitl" not in out and "end state   : mission done" in out, out
+    assert "Ateneum" in out.split("landmarks reached:")[1].splitlines()[0]
+
+
+def test_bringup_refuses_a_bad_autopilot_address(tmp_path) -> None:
+    proc = start_bringup(tmp_path / "bad", "--autopilot", "carrier-pigeon")
+    assert proc.popen.wait(timeout=60) == 2
+    assert "bad autopilot address 'carrier-pigeon'" in proc.output()

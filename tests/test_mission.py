@@ -8,6 +8,7 @@ import math
 import pytest
 
 from drone_bridge import mission as m
+from drone_bridge.fence import Zone
 from osm_map_server.geodesy import LocalFrame
 
 FRAME = LocalFrame(42.3601, -71.0942)
@@ -69,6 +70,29 @@ def test_plan_export_import_round_trip(tmp_path) -> None:
     assert back.home == mission.home
     assert [(i.seq, i.command, i.frame, i.x, i.y, i.z) for i in back.items] == \
         [(i.seq, i.command, i.frame, i.x, i.y, i.z) for i in mission.items]
+
+
+def test_plan_export_writes_what_qgroundcontrol_writes() -> None:
+    """RTL in frame 2 with no position or altitude keys, yaw (param4) null, home with its
+    altitude, the vehicle's firmwareType, the avoid zones in geoFence, doJumpId from 1."""
+    mission = m.build_mission([(42.36, -71.09), (42.361, -71.091)], 40.0, "rtl",
+                              home=(42.3599, -71.0899, 12.5))
+    zone = Zone([(42.3605, -71.0905), (42.3605, -71.0895), (42.3610, -71.0900)], True, "Garage")
+    doc = json.loads(m.plan_to_json(mission, zones=[zone], firmware_type=12))  # 12: PX4
+    items = doc["mission"]["items"]
+    takeoff, waypoint, rtl = items[0], items[1], items[-1]
+    assert [i["doJumpId"] for i in items] == [1, 2, 3, 4]
+    assert takeoff["params"][3] is None and waypoint["params"][3] is None
+    assert waypoint["AltitudeMode"] == 1 and waypoint["Altitude"] == 40.0
+    assert rtl == {"autoContinue": True, "command": 20, "doJumpId": 4, "frame": 2,
+                   "params": [0, 0, 0, 0, 0, 0, 0], "type": "SimpleItem"}
+    assert doc["mission"]["plannedHomePosition"] == [42.3599, -71.0899, 12.5]
+    assert doc["mission"]["firmwareType"] == 12
+    assert doc["geoFence"]["polygons"] == [{"inclusion": False, "version": 1, "polygon": [
+        [42.3605, -71.0905], [42.3605, -71.0895], [42.3610, -71.0900]]}]
+    back = m.plan_from_json(json.dumps(doc))
+    assert [(i.command, i.x, i.y) for i in back.items[1:]] == \
+        [(i.command, i.x, i.y) for i in mission.items[1:]]
 
 
 def test_plan_import_reads_a_qgroundcontrol_file_with_nulls() -> None:

@@ -16,7 +16,8 @@ from pathlib import Path  # noqa: E402
 import pytest  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
 
-from drone_bridge.mission import MissionItem, build_mission  # noqa: E402
+from drone_bridge.mission import (MAV_FRAME_GLOBAL_RELATIVE_ALT, MissionItem,  # noqa: E402
+                                  build_mission, frame_family)
 from drone_bridge.mission_protocol import (MissionRejected, MissionTimeout, Timing)  # noqa: E402
 from drone_bridge.vehicle import Vehicle  # noqa: E402
 
@@ -81,7 +82,8 @@ def independent_download(address: str, timeout: float = 20.0) -> list[tuple]:
 
 
 def as_rows(items: list[MissionItem]) -> list[tuple]:
-    return [(i.seq, i.command, i.frame, i.x, i.y, round(i.z, 2)) for i in items]
+    """Items as stored: the frame as its float twin (ArduPilot answers 3 for an uploaded 6)."""
+    return [(i.seq, i.command, frame_family(i.frame), i.x, i.y, round(i.z, 2)) for i in items]
 
 
 @pytest.mark.parametrize("style, request_kind", [("ardupilot", "MISSION_REQUEST"),
@@ -95,8 +97,10 @@ def test_upload_in_both_request_styles_reads_back_the_same(spawn, style, request
     assert upload.items == verify.items == len(mission.items) == 33
     stored, _ = vehicle.mission.download()
     vehicle.close()
-    # home (item 0) is the vehicle's own; everything after it is what we sent
+    # home (item 0) is the vehicle's own; everything after it is what we sent, in the frame
+    # numbers ArduPilot answers with (3, MAV_FRAME_GLOBAL_RELATIVE_ALT, for the uploaded 6)
     assert as_rows(stored)[1:] == as_rows(mission.items)[1:]
+    assert {item.frame for item in stored[1:]} == {MAV_FRAME_GLOBAL_RELATIVE_ALT}
     assert stored[0].command == mission.items[0].command
 
 
@@ -155,9 +159,23 @@ def test_vehicle_errors_are_reported_by_their_mav_mission_result_name(spawn) -> 
     assert not too_long.value.retryable
     bad = build_mission(route(2), 30.0).items
     bad[2] = MissionItem(2, 31999, x=bad[2].x, y=bad[2].y, z=30.0)  # no such command
-    with pytest.raises(MissionRejected, match="MAV_MISSION_UNSUPPORTED"):
+    with pytest.raises(MissionRejected, match=r"item 2 \(MAV_CMD\(31999\), command 31999, "
+                       r"frame 6\): vehicle answered MAV_MISSION_UNSUPPORTED"):
         vehicle.mission.upload(bad)
     vehicle.close()
+
+
+def test_a_slow_link_stretches_the_timeouts_instead_of_resending(spawn) -> None:
+    """300 ms each way: a round trip of 0.6 s is longer than the spec's 250 ms per item, so a
+    fixed item timeout would resend every item; the measured round trip sets it instead."""
+    address, _ = start_sitl(spawn, "--delay", "300", "--item-timeout", "1.0")
+    vehicle = connected(address)
+    mission = build_mission(route(20), 30.0)
+    upload, verify = vehicle.mission.upload_verified(mission.items, attempts=1)
+    vehicle.close()
+    assert upload.items == len(mission.items)
+    # the first exchanges have no estimate yet (the spec's defaults): a few resends at most
+    assert upload.retransmissions + verify.retransmissions <= 4, (upload, verify)
 
 
 def test_clear_and_set_current(spawn) -> None:

@@ -133,8 +133,7 @@ def test_planner_node_end_to_end(spawn, ros_node, helsinki):
         wire.mission.publish(String(data=mission_status_json(
             {"id": ended, "state": "done", "current_item": 4, "items_reached": [1, 2, 3, 4],
              "total": 5, "waypoints": 2, "landmarks_reached": [], "lap": None, "laps": None,
-             "done": True, "error": None,
-             "plan_file": None})))
+             "done": True, "error": None, "plan_file": None, "fence_items": 0})))
         wire.send("at_ateneum F", f"instr-11.{attempt}")
         wire.result(f"instr-11.{attempt}")  # comes after any superseded notice it caused
         if not any(r["superseded"] and r["id"] == ended for r in wire.results):

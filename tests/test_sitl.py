@@ -322,7 +322,7 @@ def test_upload_errors_get_the_right_ack_codes(sitl):
                                                           x=nan, y=nan, z=10.0)]
     assert gcs.upload(broken, use_float=True)[0] == mavlink.MAV_MISSION_INVALID_PARAM5_X
     assert gcs.command(mavlink.MAV_CMD_MISSION_START, nan) == mavlink.MAV_RESULT_DENIED
-    gcs.mav.mission_count_send(1, 1, 3, mavlink.MAV_MISSION_TYPE_FENCE)
+    gcs.mav.mission_count_send(1, 1, 3, mavlink.MAV_MISSION_TYPE_RALLY)
     assert acks() == mavlink.MAV_MISSION_UNSUPPORTED
     gcs.mav.mission_count_send(1, 1, 51)
     assert acks() == mavlink.MAV_MISSION_NO_SPACE
@@ -344,6 +344,41 @@ def test_upload_errors_get_the_right_ack_codes(sitl):
     assert acks() == mavlink.MAV_MISSION_UNSUPPORTED
     gcs.mav.mission_clear_all_send(1, 1)
     assert acks() == mavlink.MAV_MISSION_ACCEPTED
+
+
+def with_params(it: dict, **params: float) -> dict:
+    return dict(it, **params)
+
+
+def test_nan_params_are_refused_or_accepted_as_ardupilot_does(sitl):
+    """AP_Mission::sanity_check_params: NaN is allowed only in param4 (yaw) of NAV_WAYPOINT,
+    NAV_LAND and NAV_TAKEOFF; param7 is checked only on commands with a location, so MAVSDK's
+    DO_CHANGE_SPEED with z = NaN is accepted."""
+    _, gcs = connected(sitl)
+    nan = float("nan")
+    home = item(0, mavlink.MAV_CMD_NAV_WAYPOINT, *offset(0, 0), frame=mavlink.MAV_FRAME_GLOBAL)
+    takeoff = item(1, mavlink.MAV_CMD_NAV_TAKEOFF, z=10.0)
+    waypoint = item(2, mavlink.MAV_CMD_NAV_WAYPOINT, *offset(30, 0), z=10.0)
+    speed = dict(item(3, mavlink.MAV_CMD_DO_CHANGE_SPEED, frame=mavlink.MAV_FRAME_MISSION),
+                 param1=1.0, param2=4.0, param3=-1.0, z=nan)
+    land = item(4, mavlink.MAV_CMD_NAV_LAND, *offset(30, 0))
+    accepted = [home, with_params(takeoff, param4=nan), with_params(waypoint, param4=nan), speed,
+                with_params(land, param4=nan)]
+    assert gcs.upload(accepted)[0] == mavlink.MAV_MISSION_ACCEPTED
+    refused = {mavlink.MAV_MISSION_INVALID_PARAM1: [home, with_params(takeoff, param1=nan)],
+               mavlink.MAV_MISSION_INVALID_PARAM2: [home, takeoff, with_params(waypoint,
+                                                                               param2=nan)],
+               mavlink.MAV_MISSION_INVALID_PARAM3: [home, takeoff, waypoint, speed,
+                                                    with_params(land, param3=nan)],
+               mavlink.MAV_MISSION_INVALID_PARAM4: [home, takeoff, waypoint,
+                                                    with_params(speed, param4=nan)],
+               mavlink.MAV_MISSION_INVALID_PARAM7: [home, takeoff, with_params(waypoint, z=nan)]}
+    for result, mission in refused.items():
+        assert gcs.upload(mission)[0] == result, mavlink.enums["MAV_MISSION_RESULT"][result].name
+    rtl = item(2, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, frame=mavlink.MAV_FRAME_MISSION)
+    assert gcs.upload([home, takeoff, with_params(rtl, param1=float("inf"))])[0] == \
+        mavlink.MAV_MISSION_INVALID_PARAM1
+    assert len(gcs.download()) == len(accepted)  # a refused upload leaves the stored one
 
 
 def test_independent_client_reads_the_mission_into_a_waypoint_file(sitl, tmp_path):
@@ -572,3 +607,128 @@ def test_sigterm_shuts_down_cleanly(sitl):
     proc.popen.send_signal(signal.SIGTERM)
     assert proc.popen.wait(timeout=TIMEOUT) == 0
     assert "shutting down" in proc.output()
+
+
+# ----- parameters -----
+def params_by_name(gcs: Gcs) -> dict[str, object]:
+    """PARAM_REQUEST_LIST, then every PARAM_VALUE until all param_count have arrived."""
+    gcs.mav.param_request_list_send(1, 1)
+    seen: dict[str, object] = {}
+    first = gcs.expect("PARAM_VALUE")
+    seen[first.param_id] = first
+    while len(seen) < first.param_count:
+        msg = gcs.expect("PARAM_VALUE")
+        seen[msg.param_id] = msg
+    return seen
+
+
+def test_parameter_protocol_with_arducopter_names_changes_the_flight(sitl):
+    _, gcs = connected(sitl, "--speedup", "20", "--param", "RTL_ALT=2500")
+    params = params_by_name(gcs)
+    assert {"WPNAV_SPEED", "RTL_ALT", "FENCE_ENABLE", "FENCE_ACTION", "FENCE_MARGIN",
+            "ARMING_CHECK", "SYSID_THISMAV"} <= set(params)
+    assert params["WPNAV_SPEED"].param_value == 1000.0  # cm/s, ArduCopter's default
+    assert params["RTL_ALT"].param_value == 2500.0  # set on the command line
+    assert sorted(m.param_index for m in params.values()) == list(range(len(params)))
+    gcs.mav.param_set_send(1, 1, b"WPNAV_SPEED", 300.0, mavlink.MAV_PARAM_TYPE_REAL32)
+    assert gcs.expect("PARAM_VALUE", condition=lambda m: m.param_id == "WPNAV_SPEED"
+                      ).param_value == 300.0
+    gcs.mav.param_request_read_send(1, 1, b"FENCE_ACTION", -1)
+    assert gcs.expect("PARAM_VALUE", condition=lambda m: m.param_id == "FENCE_ACTION"
+                      ).param_value == 1.0
+    start_square_mission(gcs)  # 3 m/s now, not the 10 m/s default
+    fastest = 0.0
+    while (msg := gcs.expect(["GLOBAL_POSITION_INT", "MISSION_ITEM_REACHED"])).get_type() \
+            != "MISSION_ITEM_REACHED" or msg.seq < 3:
+        if msg.get_type() == "GLOBAL_POSITION_INT":
+            fastest = max(fastest, math.hypot(msg.vx, msg.vy) / 100)
+    assert 2.5 < fastest <= 3.05
+
+
+def test_ignored_message_types_are_logged_once_and_help_names_every_address(sitl):
+    proc, gcs = connected(sitl)
+    for _ in range(3):
+        gcs.mav.system_time_send(0, 0)
+        gcs.mav.request_data_stream_send(1, 1, 0, 4, 1)
+    gcs.command(mavlink.MAV_CMD_GET_HOME_POSITION)  # answered in order: the rest has arrived
+    log = proc.output()
+    assert log.count("ignoring SYSTEM_TIME messages") == 1
+    assert log.count("ignoring REQUEST_DATA_STREAM messages") == 1
+    shown = subprocess.run([SITL, "--help"], capture_output=True, text=True, timeout=60).stdout
+    for form in ("udpin:HOST:PORT", "udpout:HOST:PORT", "tcpin:HOST:PORT", "tcp:HOST:PORT",
+                 "wait_heartbeat()"):
+        assert form in " ".join(shown.split()), form
+
+
+def test_a_listening_pymavlink_user_gets_heartbeats_from_udpout(sitl):
+    """The usual pymavlink start, udpin: + wait_heartbeat(), against `--address udpout:`."""
+    port = free_udp_port()
+    conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}")
+    try:
+        sitl("--address", f"udpout:127.0.0.1:{port}")
+        heartbeat = conn.wait_heartbeat(timeout=TIMEOUT)
+        assert heartbeat is not None and conn.target_system == 1
+        conn.mav.command_long_send(1, 1, mavlink.MAV_CMD_GET_HOME_POSITION, 0, 0, 0, 0, 0, 0,
+                                   0, 0)
+        ack = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=TIMEOUT)
+        assert ack is not None and ack.result == mavlink.MAV_RESULT_ACCEPTED
+    finally:
+        conn.close()
+
+
+# ----- fences -----
+def square(north: float, east: float, half: float) -> list[tuple[int, int]]:
+    return [offset(north - half, east - half), offset(north - half, east + half),
+            offset(north + half, east + half), offset(north + half, east - half)]
+
+
+def fence_upload(gcs: Gcs, items: list[dict]) -> int:
+    """Upload a MAV_MISSION_TYPE_FENCE list answering each request; the final ack."""
+    gcs.mav.mission_count_send(1, 1, len(items), mavlink.MAV_MISSION_TYPE_FENCE)
+    while True:
+        msg = gcs.expect(["MISSION_REQUEST", "MISSION_REQUEST_INT", "MISSION_ACK"])
+        if msg.get_type() == "MISSION_ACK":
+            return msg.type
+        gcs.mav.mission_item_int_send(1, 1, **items[msg.seq],
+                                      mission_type=mavlink.MAV_MISSION_TYPE_FENCE)
+
+
+def exclusion_zone(north: float, east: float, half: float) -> list[dict]:
+    vertex = mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION
+    return [dict(item(n, vertex, x, y, frame=mavlink.MAV_FRAME_GLOBAL), param1=4.0)
+            for n, (x, y) in enumerate(square(north, east, half))]
+
+
+def test_a_fence_is_stored_read_back_and_stops_a_flight_into_the_zone(sitl):
+    """An exclusion square on the second leg, FENCE_ACTION 4 (brake): the vehicle stops at
+    the zone's edge, says so, and SYS_STATUS turns the geofence unhealthy."""
+    _, gcs = connected(sitl, "--speedup", "20", "--param", "FENCE_ACTION=4")
+    zone = exclusion_zone(40, 20, 8)  # across the leg from (40, 0) to (40, 40)
+    assert fence_upload(gcs, zone) == mavlink.MAV_MISSION_ACCEPTED
+    gcs.mav.mission_request_list_send(1, 1, mavlink.MAV_MISSION_TYPE_FENCE)
+    count = gcs.expect("MISSION_COUNT", condition=lambda m: m.mission_type ==
+                       mavlink.MAV_MISSION_TYPE_FENCE).count
+    back = []
+    for seq in range(count):
+        gcs.mav.mission_request_int_send(1, 1, seq, mavlink.MAV_MISSION_TYPE_FENCE)
+        back.append(gcs.expect("MISSION_ITEM_INT", condition=lambda m, s=seq: m.seq == s))
+    assert [(m.command, m.x, m.y, m.param1) for m in back] == \
+        [(z["command"], z["x"], z["y"], 4.0) for z in zone]
+    fence = mavlink.MAV_SYS_STATUS_GEOFENCE
+    status = gcs.expect("SYS_STATUS")
+    assert status.onboard_control_sensors_present & fence
+    assert not status.onboard_control_sensors_enabled & fence
+    assert status.onboard_control_sensors_health & fence  # no false breach before enabling
+    assert gcs.command(mavlink.MAV_CMD_DO_FENCE_ENABLE, 1) == mavlink.MAV_RESULT_ACCEPTED
+    start_square_mission(gcs)
+    gcs.expect("STATUSTEXT", condition=lambda m: "Fence breached: polygon exclusion" in m.text
+               and "BRAKE" in m.text, what="the breach")
+    hb = gcs.expect("HEARTBEAT", condition=lambda m: m.custom_mode == 17, what="BRAKE mode")
+    assert hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+    gcs.expect("SYS_STATUS", condition=lambda m: m.onboard_control_sensors_enabled & fence
+               and not m.onboard_control_sensors_health & fence, what="an unhealthy fence")
+    stopped = [gcs.expect("GLOBAL_POSITION_INT") for _ in range(20)][-1]
+    assert math.hypot(stopped.vx, stopped.vy) < 20  # cm/s: braked to a hover
+    east = (stopped.lon - round(HOME[1] * 1e7)) / 1e7 * 111_320 * math.cos(
+        math.radians(HOME[0]))
+    assert east < 20  # short of the zone's far side: it never crossed

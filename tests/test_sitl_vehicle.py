@@ -112,7 +112,7 @@ def test_land_mode_on_the_ground_disarms_and_rtl_stays_put():
 
 
 def test_geofence_altitude_breach_and_forced_disarm():
-    vehicle = ready(geofence_radius=500.0, geofence_altitude=20.0)
+    vehicle = ready(geofence_radius=500.0, geofence_altitude=20.0, fence_enabled=True)
     vehicle.set_mode(Mode.GUIDED)
     vehicle.arm()
     vehicle.takeoff(30.0)

@@ -21,7 +21,7 @@ from pathlib import Path
 from drone_bridge.mission import (END_ACTIONS, Mission, MissionFormatError, load_waypoint_file,
                                   save_plan, plan_to_json)
 from drone_bridge.mission_protocol import MissionError, Timing
-from drone_bridge.vehicle import Vehicle, VehicleError
+from drone_bridge.vehicle import Vehicle, VehicleError, read_signing_key
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -42,6 +42,9 @@ def _parser() -> argparse.ArgumentParser:
     link.add_argument("--heartbeat-timeout", type=float, default=3.0,
                       help="seconds of silence that count as a lost link")
     link.add_argument("--signing-key", help="MAVLink 2 signing key, 64 hex digits (32 bytes)")
+    link.add_argument("--signing-key-file", type=Path,
+                      help="file holding the signing key (64 hex digits, or 32 bytes): keeps "
+                           "it out of the process list")
     link.add_argument("--json", action="store_true", help="print JSON lines instead of text")
     source = argparse.ArgumentParser(add_help=False)
     source.add_argument("--waypoints", type=Path, required=True,
@@ -77,7 +80,12 @@ class _Printer:
 
 def _vehicle(args: argparse.Namespace, out: _Printer) -> Vehicle:
     key = None
-    if args.signing_key:
+    if args.signing_key_file:
+        try:
+            key = read_signing_key(str(args.signing_key_file))
+        except ValueError as exc:
+            raise MissionFormatError(str(exc)) from None
+    elif args.signing_key:
         try:
             key = bytes.fromhex(args.signing_key)
         except ValueError:
@@ -100,6 +108,7 @@ def _report(out: _Printer, reports: list) -> None:
 
 def _fly(args: argparse.Namespace, mission: Mission, out: _Printer) -> None:
     vehicle = _vehicle(args, out)
+    mission = mission.for_autopilot(vehicle.autopilot.home_is_item_0)
     try:
         _report(out, vehicle.fly(mission, speed=args.speed, attempts=args.attempts))
         out("started", f"mission of {len(mission.items)} items started", total=len(mission.items))
@@ -134,8 +143,10 @@ def _download(args: argparse.Namespace, out: _Printer) -> None:
                 f"{item.lon:.7f} {item.z:g} m", seq=item.seq, command=item.command,
                 frame=item.frame, x=item.x, y=item.y, z=item.z)
         if args.plan and items:
-            home = items[0]
-            save_plan(Mission(items, (home.lat, home.lon, home.z)), args.plan)
+            ardupilot = vehicle.autopilot.home_is_item_0
+            home = vehicle.telemetry.home or (items[0].lat, items[0].lon, items[0].z)
+            save_plan(Mission(items, home, has_home_item=ardupilot), args.plan,
+                      firmware_type=vehicle.autopilot.mav_autopilot)
     finally:
         vehicle.close()
 
@@ -154,6 +165,7 @@ def main(argv: list[str] | None = None) -> int:
                 path=str(args.plan))
         elif args.action == "upload":
             vehicle = _vehicle(args, out)
+            mission = mission.for_autopilot(vehicle.autopilot.home_is_item_0)
             try:
                 _report(out, vehicle.mission.upload_verified(mission.items, args.attempts))
             finally:

@@ -3,27 +3,32 @@
 Published (std_msgs/String, JSON objects):
 
 `/drone/status`, at 5 Hz (as are /drone/fix, NavSatFix, and /drone/pose, PoseStamped in
-"map", once the vehicle has a position):
+"map", while the link is up and the vehicle has a position):
     link          "connecting" | "connected" | "lost"
     address       the MAVLink address (pymavlink syntax)
     system_id     the vehicle's MAVLink system id (0 until one answered)
-    mode          flight mode name (ArduCopter names: GUIDED, AUTO, RTL, LAND, ...)
-    armed         bool
-    lat, lon      degrees, or null before a position
+    autopilot     "ArduPilot" | "PX4" (from its HEARTBEAT), or null before the first one
+    mode          flight mode name (ArduCopter: GUIDED, AUTO, RTL, LAND, ...; PX4:
+                  AUTO.MISSION, AUTO.LOITER, AUTO.RTL, AUTO.LAND, ...); "UNKNOWN" while the
+                  link is down
+    armed         bool, or null while the link is down (unknown, not the last value heard)
+    lat, lon      degrees, or null before a position (the last known one during an outage)
     alt           metres above home, or null
     fix_type      GPS fix type (0-1 none, 2 = 2D, 3 = 3D ...)
     battery       percent remaining, or null
-    on_ground     bool
+    on_ground     bool, or null while the link is down
+    age           seconds since the vehicle was last heard, or null before it ever was
     reconnects    how many times the link was re-established
+    reboots       how many vehicle restarts were recognised (boot clock going back, mode reset)
     error         the last link or vehicle error, or null
 
 `/mission/status`, on every change and at 1 Hz:
     id            the /plan/result id of the plan being flown (or "path-<sec>.<nanosec>"), or null
     state         "idle" | "waiting_for_map" | "waiting_for_link" | "uploading" | "starting" |
-                  "flying" | "done" | "failed" | "replaced"
+                  "flying" | "link_lost" | "done" | "failed" | "replaced" | "aborted"
     current_item  the vehicle's current mission item (MISSION_CURRENT), or null
     items_reached [seq, ...] in order
-    total         number of mission items (item 0, home, included)
+    total         number of mission items (ArduPilot's item 0, home, included)
     waypoints     number of NAV_WAYPOINT items
     landmarks_reached [name, ...] landmark waypoints reached, in order (a looping mission: the
                   first time each)
@@ -33,12 +38,24 @@ Published (std_msgs/String, JSON objects):
     laps          the laps a looping mission flies (the bridge's patrol_laps; -1: until it is
                   stopped or a failsafe ends it), or null without a loop
     done          bool: every item flown
-    error         why the mission failed ("upload failed: ... MAV_MISSION_...", "vehicle
-                  refused: ...", "start failed: timed out ...", "vehicle disarmed at item k
-                  before the mission finished"), or null; set only with state "failed". (A
-                  plan that arrives, or whose start is interrupted, while the link is down
-                  waits in "waiting_for_link" and is flown once the link is back.)
+    error         why the mission failed ("upload failed: upload: item 3 (MAV_CMD_..., command
+                  16, frame 6): vehicle answered MAV_MISSION_...", "vehicle refused: ...",
+                  "vehicle restarted: ...", "start failed: timed out ...", "the vehicle
+                  restarted: its boot clock went back ...; the mission was lost at item k",
+                  "vehicle disarmed at item k before the mission finished"), or why it was
+                  aborted ("hold requested: vehicle in GUIDED"), or, with "link_lost", what
+                  the outage is ("link lost at item k: ..."); null otherwise. (A plan that
+                  arrives, or whose start is interrupted, while the link is down waits in
+                  "waiting_for_link" and is flown once the link is back. A mission in flight
+                  whose link drops shows "link_lost" until the link is back: then "flying"
+                  again, or "failed" with the cause, e.g. the vehicle restarted.)
     plan_file     the .plan file the mission was exported to, or null
+    fence_items   number of fence items (vertices of the avoid clauses' exclusion polygons)
+                  put on the vehicle for this mission (cleared when it ends)
+
+Services (std_srvs/Trigger): `/drone/abort` holds (ArduPilot GUIDED, PX4 AUTO.LOITER) or
+lands, per the `abort_action` parameter; `/drone/return_home` switches to RTL. Both end the
+mission in flight as "aborted"; `success` and `message` say what the vehicle did.
 
 Subscribed: `/plan/path` (nav_msgs/Path, frame "map"), `/plan/result` (String JSON, keys in
 ltl_planner_node.interfaces; its `stamp` equals the header stamp of the matching path, which is
@@ -58,20 +75,27 @@ FIX_TOPIC = "/drone/fix"
 POSE_TOPIC = "/drone/pose"
 DRONE_STATUS_TOPIC = "/drone/status"
 MISSION_STATUS_TOPIC = "/mission/status"
+ABORT_SERVICE = "/drone/abort"
+RETURN_HOME_SERVICE = "/drone/return_home"
 
 OPTIONAL_FLOAT = (float, type(None))
-DRONE_STATUS_KEYS = {"link": str, "address": str, "system_id": int, "mode": str, "armed": bool,
+OPTIONAL_BOOL = (bool, type(None))
+DRONE_STATUS_KEYS = {"link": str, "address": str, "system_id": int,
+                     "autopilot": (str, type(None)), "mode": str, "armed": OPTIONAL_BOOL,
                      "lat": OPTIONAL_FLOAT, "lon": OPTIONAL_FLOAT, "alt": OPTIONAL_FLOAT,
-                     "fix_type": int, "battery": (int, type(None)), "on_ground": bool,
-                     "reconnects": int, "error": (str, type(None))}
+                     "fix_type": int, "battery": (int, type(None)), "on_ground": OPTIONAL_BOOL,
+                     "age": OPTIONAL_FLOAT, "reconnects": int, "reboots": int,
+                     "error": (str, type(None))}
 MISSION_STATUS_KEYS = {"id": (str, type(None)), "state": str,
                        "current_item": (int, type(None)), "items_reached": list, "total": int,
                        "waypoints": int, "landmarks_reached": list,
                        "lap": (int, type(None)), "laps": (int, type(None)), "done": bool,
-                       "error": (str, type(None)), "plan_file": (str, type(None))}
+                       "error": (str, type(None)), "plan_file": (str, type(None)),
+                       "fence_items": int}
 LINK_STATES = ("connecting", "connected", "lost")
-MISSION_STATES = ("idle", "waiting_for_map", "waiting_for_link", "uploading", "starting",
-                  "flying", "done", "failed", "replaced")
+ACTIVE_STATES = ("uploading", "starting", "flying", "link_lost")
+FINAL_STATES = ("done", "failed", "replaced", "aborted")
+MISSION_STATES = ("idle", "waiting_for_map", "waiting_for_link", *ACTIVE_STATES, *FINAL_STATES)
 
 
 def status_json(payload: dict[str, Any], keys: dict[str, Any], what: str) -> str:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Iterable, Sequence
 
@@ -24,6 +24,7 @@ MAV_CMD_NAV_RETURN_TO_LAUNCH = 20
 MAV_CMD_NAV_LAND = 21
 MAV_CMD_NAV_TAKEOFF = 22
 MAV_CMD_DO_JUMP = 177
+YAW_UNCHANGED = math.nan  # NAV_* param4: NaN keeps the vehicle's yaw behaviour
 MAV_FRAME_GLOBAL = 0
 MAV_FRAME_MISSION = 2
 MAV_FRAME_GLOBAL_RELATIVE_ALT = 3
@@ -118,11 +119,24 @@ class Loop:
 
 @dataclass
 class Mission:
-    """Items as uploaded, plus the landmark each landmark waypoint stands for."""
+    """Items as uploaded, plus the landmark each landmark waypoint stands for.
+
+    ArduPilot numbers home as item 0 (`has_home_item`); PX4 starts the mission at item 0
+    (`for_autopilot` converts between the two)."""
 
     items: list[MissionItem]
     home: tuple[float, float, float]  # lat, lon, alt (AMSL metres; 0 when unknown)
     landmarks: dict[int, str] = field(default_factory=dict)  # item seq -> landmark name
+    has_home_item: bool = True
+
+    @property
+    def flown(self) -> list[MissionItem]:
+        """The items the vehicle flies (all but ArduPilot's home)."""
+        return self.items[1:] if self.has_home_item else list(self.items)
+
+    @property
+    def first_flown_seq(self) -> int:
+        return 1 if self.has_home_item else 0
 
     @property
     def loop(self) -> Loop | None:
@@ -136,7 +150,7 @@ class Mission:
 
     @property
     def waypoint_count(self) -> int:
-        return sum(1 for item in self.items[1:] if item.command == MAV_CMD_NAV_WAYPOINT)
+        return sum(1 for item in self.flown if item.command == MAV_CMD_NAV_WAYPOINT)
 
     @property
     def last_seq(self) -> int:
@@ -144,19 +158,38 @@ class Mission:
 
     @property
     def first_seq_after_takeoff(self) -> int:
-        """Where a vehicle already in the air starts: past item 0 (home) and any NAV_TAKEOFF."""
-        for item in self.items[1:]:
+        """Where a vehicle already in the air starts: past home and any NAV_TAKEOFF."""
+        for item in self.flown:
             if item.command != MAV_CMD_NAV_TAKEOFF:
                 return item.seq
-        return 1
+        return self.first_flown_seq
 
     @property
     def takeoff_altitude(self) -> float:
         """The NAV_TAKEOFF altitude, else the highest item (a .plan without a take-off)."""
-        for item in self.items[1:]:
+        for item in self.flown:
             if item.command == MAV_CMD_NAV_TAKEOFF:
                 return item.z
-        return max((item.z for item in self.items[1:]), default=10.0) or 10.0
+        return max((item.z for item in self.flown), default=10.0) or 10.0
+
+    def for_autopilot(self, home_is_item_0: bool) -> Mission:
+        """This mission numbered the way the autopilot numbers it: with or without a home
+        item 0. Item numbers held elsewhere (landmarks, DO_JUMP targets) move with it."""
+        if home_is_item_0 == self.has_home_item:
+            return self
+        if home_is_item_0:
+            hx, hy = to_deg_e7(self.home[0]), to_deg_e7(self.home[1])
+            head = [MissionItem(0, MAV_CMD_NAV_WAYPOINT, MAV_FRAME_GLOBAL_INT, hx, hy,
+                                self.home[2])]
+            shift, body = 1, self.items
+        else:
+            head, shift, body = [], -1, self.items[1:]
+        items = head + [replace(item, seq=item.seq + shift,
+                                param1=item.param1 + shift
+                                if item.command == MAV_CMD_DO_JUMP else item.param1)
+                        for item in body]
+        return Mission(items, self.home, {seq + shift: name for seq, name in
+                                          self.landmarks.items()}, home_is_item_0)
 
 
 def thin_collinear(points: Sequence[tuple[float, float]], keep: Iterable[int] = (),
@@ -217,14 +250,15 @@ def build_mission(waypoints: Sequence[tuple[float, float]], altitude: float,
             raise MissionFormatError(f"waypoint ({lat}, {lon}) is not a latitude/longitude")
     home = home or (waypoints[0][0], waypoints[0][1], 0.0)
     hx, hy = to_deg_e7(home[0]), to_deg_e7(home[1])
+    # param4 (yaw) NaN: keep the autopilot's heading mode (0 would face north on PX4).
     items = [MissionItem(0, MAV_CMD_NAV_WAYPOINT, MAV_FRAME_GLOBAL_INT, hx, hy, home[2]),
              MissionItem(1, MAV_CMD_NAV_TAKEOFF, MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, hx, hy,
-                         altitude)]
+                         altitude, param4=YAW_UNCHANGED)]
     first_wp = len(items)
     for lat, lon in waypoints:
         items.append(MissionItem(len(items), MAV_CMD_NAV_WAYPOINT,
                                  MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, to_deg_e7(lat),
-                                 to_deg_e7(lon), altitude))
+                                 to_deg_e7(lon), altitude, param4=YAW_UNCHANGED))
     last = items[-1]
     if lap is not None:  # back to the lap's second waypoint: the closing one stands for its first
         items.append(MissionItem(len(items), MAV_CMD_DO_JUMP, MAV_FRAME_MISSION,
@@ -232,7 +266,7 @@ def build_mission(waypoints: Sequence[tuple[float, float]], altitude: float,
                                  param2=float(lap[1] - 1 if lap[1] > 0 else FOREVER)))
     if END_ACTIONS[end_action] == MAV_CMD_NAV_LAND:
         items.append(MissionItem(len(items), MAV_CMD_NAV_LAND, MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
-                                 last.x, last.y, 0.0))
+                                 last.x, last.y, 0.0, param4=YAW_UNCHANGED))
     else:
         items.append(MissionItem(len(items), MAV_CMD_NAV_RETURN_TO_LAUNCH,
                                  MAV_FRAME_GLOBAL_RELATIVE_ALT_INT))
@@ -279,27 +313,50 @@ def waypoints_from_json(text: str) -> list[tuple[float, float]]:
 
 # ---- QGroundControl .plan (JSON, "fileType": "Plan", mission version 2) ----
 
-def plan_to_json(mission: Mission, cruise_speed: float = 5.0, hover_speed: float = 5.0) -> str:
-    """The mission as a QGroundControl .plan document (home goes to plannedHomePosition)."""
-    items = []
-    for item in mission.items[1:]:
-        global_frame = frame_family(item.frame) in (MAV_FRAME_GLOBAL,
-                                                    MAV_FRAME_GLOBAL_RELATIVE_ALT,
-                                                    MAV_FRAME_GLOBAL_TERRAIN_ALT)
-        x, y = (item.lat, item.lon) if global_frame else (float(item.x), float(item.y))
-        params = [item.param1, item.param2, item.param3, item.param4, x, y, item.z]
-        items.append({
-            "type": "SimpleItem", "autoContinue": bool(item.autocontinue),
-            "command": item.command, "doJumpId": item.seq, "frame": frame_family(item.frame),
-            "params": [None if isinstance(p, float) and math.isnan(p) else p for p in params],
-            "Altitude": item.z, "AltitudeMode": 1, "AMSLAltAboveTerrain": None,
-        })
+MAV_AUTOPILOT_ARDUPILOTMEGA = 3
+MAV_TYPE_QUADROTOR = 2
+_POSITIONLESS = {MAV_CMD_NAV_RETURN_TO_LAUNCH}  # QGC writes these in frame 2, no altitude keys
+_ALTITUDE_MODES = {MAV_FRAME_GLOBAL_RELATIVE_ALT: 1, MAV_FRAME_GLOBAL: 2,
+                   MAV_FRAME_GLOBAL_TERRAIN_ALT: 3}  # QGC's AltitudeMode per frame
+
+
+def _plan_item(item: MissionItem, jump_id: int) -> dict:
+    """One SimpleItem the way QGroundControl writes it: NaN params as null; RTL in frame 2
+    (MAV_FRAME_MISSION) with zero params and no altitude keys."""
+    if item.command in _POSITIONLESS:
+        return {"autoContinue": bool(item.autocontinue), "command": item.command,
+                "doJumpId": jump_id, "frame": MAV_FRAME_MISSION, "params": [0] * 7,
+                "type": "SimpleItem"}
+    frame = frame_family(item.frame)
+    global_frame = frame in _ALTITUDE_MODES
+    x, y = (item.lat, item.lon) if global_frame else (float(item.x), float(item.y))
+    params = [item.param1, item.param2, item.param3, item.param4, x, y, item.z]
+    entry = {"autoContinue": bool(item.autocontinue), "command": item.command,
+             "doJumpId": jump_id, "frame": frame,
+             "params": [None if isinstance(p, float) and math.isnan(p) else p for p in params],
+             "type": "SimpleItem"}
+    if global_frame:
+        entry.update({"AMSLAltAboveTerrain": None, "Altitude": item.z,
+                      "AltitudeMode": _ALTITUDE_MODES[frame]})
+    return entry
+
+
+def plan_to_json(mission: Mission, cruise_speed: float = 5.0, hover_speed: float = 5.0,
+                 zones: Sequence = (), firmware_type: int = MAV_AUTOPILOT_ARDUPILOTMEGA) -> str:
+    """The mission as a QGroundControl .plan document: home goes to plannedHomePosition
+    (with its AMSL altitude), items are numbered from 1 (doJumpId) as QGC numbers them,
+    firmwareType is the vehicle's MAV_AUTOPILOT, and the fence zones (fence.Zone: lat/lon
+    vertices, exclusion or inclusion) go to geoFence."""
+    items = [_plan_item(item, n) for n, item in enumerate(mission.flown, start=1)]
+    polygons = [{"inclusion": not zone.exclusion, "polygon": [list(v) for v in zone.vertices],
+                 "version": 1} for zone in zones]
     plan = {
         "fileType": "Plan", "version": 1, "groundStation": "drone_bridge",
-        "mission": {"version": 2, "firmwareType": 3, "vehicleType": 2,
+        "mission": {"version": 2, "firmwareType": firmware_type,
+                    "vehicleType": MAV_TYPE_QUADROTOR, "globalPlanAltitudeMode": 1,
                     "cruiseSpeed": cruise_speed, "hoverSpeed": hover_speed,
                     "plannedHomePosition": list(mission.home), "items": items},
-        "geoFence": {"version": 2, "circles": [], "polygons": []},
+        "geoFence": {"version": 2, "circles": [], "polygons": polygons},
         "rallyPoints": {"version": 2, "points": []},
     }
     return json.dumps(plan, indent=2)
@@ -341,8 +398,9 @@ def plan_from_json(text: str) -> Mission:
     return Mission(items=items, home=home_t)
 
 
-def save_plan(mission: Mission, path: Path) -> None:
-    Path(path).write_text(plan_to_json(mission))
+def save_plan(mission: Mission, path: Path, zones: Sequence = (),
+              firmware_type: int = MAV_AUTOPILOT_ARDUPILOTMEGA) -> None:
+    Path(path).write_text(plan_to_json(mission, zones=zones, firmware_type=firmware_type))
 
 
 def load_waypoint_file(path: Path, altitude: float, end_action: str = "land") -> Mission:

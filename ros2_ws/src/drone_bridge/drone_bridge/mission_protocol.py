@@ -4,9 +4,11 @@ Upload, download, clear and set-current over a pymavlink connection; no ROS, so 
 node and the `drone-mission` CLI share it. Built to the spec and to ArduPilot's behaviour:
 - the vehicle pulls items: we answer MISSION_REQUEST_INT (PX4) and the older MISSION_REQUEST
   (ArduPilot) alike with MISSION_ITEM_INT, in whatever order and as often as asked;
-- on silence we resend the last message (MISSION_COUNT, or the last item); we retransmit early
-  on a fast link (an RTT estimate) but only give up after the spec's budget, (retries + 1) x the
-  per-message (1.5 s) or per-item (250 ms) timeout since the last progress;
+- on silence we resend the last message (MISSION_COUNT, or the last item) after a timeout
+  adapted to the measured round trip: early on a fast link, later on a slow one, never past the
+  spec's per-message timeout (1.5 s); we only give up after the spec's budget, (retries + 1) x
+  the per-message (1.5 s) or per-item (250 ms) timeout, or x the round-trip timeout where the
+  link is slower than that, since the last progress;
 - ArduPilot answers a duplicate item with MISSION_ACK MAV_MISSION_INVALID_SEQUENCE and keeps the
   transfer open, so that ack is not fatal mid-upload; it also tells us that the vehicle holds
   the item we resent, i.e. its request for the next one was lost, which we answer at once
@@ -15,7 +17,9 @@ node and the `drone-mission` CLI share it. Built to the spec and to ArduPilot's 
   overwrites. (The MISSION_ACK opaque_id of newer MAVLink is not in pymavlink 2.4.50's
   dialects, so the download is the check.)
 - a failed transfer restarts from MISSION_COUNT (upload_verified), which is how a vehicle that
-  rebooted mid-upload gets the whole mission.
+  rebooted mid-upload gets the whole mission;
+- one client per mission type: the flight plan (MAV_MISSION_TYPE_MISSION, where ArduPilot keeps
+  home in item 0) and the geofence (MAV_MISSION_TYPE_FENCE, vertices and circles).
 """
 from __future__ import annotations
 
@@ -31,6 +35,7 @@ from drone_bridge.mission import MissionItem  # noqa: E402
 
 mavlink = mavutil.mavlink
 MISSION_TYPE_MISSION = mavlink.MAV_MISSION_TYPE_MISSION
+MISSION_TYPE_FENCE = mavlink.MAV_MISSION_TYPE_FENCE
 # What ArduPilot answers to items that arrive after an upload ended (late duplicates of a
 # lossy transfer): not about the exchange in progress, so never fatal to it.
 _STRAY_ITEM_ACKS = {mavlink.MAV_MISSION_ACCEPTED, mavlink.MAV_MISSION_ERROR,
@@ -112,9 +117,11 @@ class RttEstimator:
             self.rttvar = 0.75 * self.rttvar + 0.25 * abs(self.srtt - rtt)
             self.srtt = 0.875 * self.srtt + 0.125 * rtt
 
-    def timeout(self, floor: float, ceiling: float) -> float:
+    def timeout(self, floor: float, default: float, ceiling: float) -> float:
+        """The retransmission timeout: `default` until the first sample, then the smoothed
+        round trip plus four deviations, kept within [floor, ceiling]."""
         if self.srtt is None:
-            return ceiling
+            return default
         return max(floor, min(ceiling, self.srtt + 4 * self.rttvar + 0.005))
 
 
@@ -123,8 +130,12 @@ class MissionClient:
 
     def __init__(self, conn: mavutil.mavfile, target_system: int, target_component: int = 1,
                  timing: Timing = Timing(), log: Callable[[str], None] | None = None,
-                 rtt: RttEstimator | None = None):
+                 rtt: RttEstimator | None = None, mission_type: int = MISSION_TYPE_MISSION,
+                 home_is_item_0: bool = True):
         self.conn = conn
+        self.mission_type = mission_type
+        # ArduPilot keeps home in item 0 of the flight plan and overwrites what we send there.
+        self.home_is_item_0 = home_is_item_0 and mission_type == MISSION_TYPE_MISSION
         self.target_system = target_system
         self.target_component = target_component
         self.timing = timing
@@ -133,13 +144,13 @@ class MissionClient:
 
     # ---- plumbing ----
     def _ours(self, msg) -> bool:
-        """From our vehicle, addressed to us (or broadcast), about the flight-plan mission."""
+        """From our vehicle, addressed to us (or broadcast), about this client's mission type."""
         if msg.get_srcSystem() != self.target_system:
             return False
         target = getattr(msg, "target_system", 0)
         if target not in (0, self.conn.mav.srcSystem):
             return False
-        return getattr(msg, "mission_type", MISSION_TYPE_MISSION) == MISSION_TYPE_MISSION
+        return getattr(msg, "mission_type", MISSION_TYPE_MISSION) == self.mission_type
 
     def _recv(self, types: Sequence[str], deadline: float):
         """The next of `types` from our vehicle before `deadline` (monotonic), else None."""
@@ -152,19 +163,27 @@ class MissionClient:
                 return msg
 
     def _retransmit_after(self, base: float) -> float:
-        return self._rtt.timeout(self.timing.min_retransmit, base)
+        """Resend after the link's round-trip timeout: `base` until it is measured, never later
+        than the spec's per-message timeout."""
+        return self._rtt.timeout(self.timing.min_retransmit, base,
+                                 max(base, self.timing.message_timeout))
+
+    def _budget(self, base: float) -> float:
+        """How long silence may last before giving up: (retries + 1) timeouts, each the spec's
+        `base` or the link's round-trip timeout where that is longer."""
+        return (self.timing.retries + 1) * max(base, self._retransmit_after(base))
 
     def _send_item(self, item: MissionItem) -> None:
         self.conn.mav.mission_item_int_send(
             self.target_system, self.target_component, item.seq, item.frame, item.command, 0,
             item.autocontinue, item.param1, item.param2, item.param3, item.param4, item.x,
-            item.y, item.z, MISSION_TYPE_MISSION)
+            item.y, item.z, self.mission_type)
 
     def _exchange(self, send: Callable[[], None], types: Sequence[str], base_timeout: float,
                   accept: Callable[[object], bool], report: TransferReport, what: str):
         """Send, then wait for an accepted reply; resend on silence within the budget. An error
         MISSION_ACK instead (ArduPilot: DENIED while an upload is in progress) fails by name."""
-        budget_end = time.monotonic() + (self.timing.retries + 1) * base_timeout
+        budget_end = time.monotonic() + self._budget(base_timeout)
         resent = False
         while True:
             sent_at = time.monotonic()
@@ -208,7 +227,7 @@ class MissionClient:
         def send(seq: int | None) -> None:
             if seq is None:
                 self.conn.mav.mission_count_send(self.target_system, self.target_component,
-                                                 count, MISSION_TYPE_MISSION)
+                                                 count, self.mission_type)
             else:
                 self._send_item(items[seq])
                 report.highest_sent = max(report.highest_sent, seq)
@@ -217,7 +236,7 @@ class MissionClient:
         send(None)
         while True:
             timeout = self.timing.message_timeout if current is None else self.timing.item_timeout
-            budget_end = progress_at + (self.timing.retries + 1) * timeout
+            budget_end = progress_at + self._budget(timeout)
             msg = self._recv(("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"),
                              min(budget_end, sent_at + self._retransmit_after(timeout)))
             if msg is None:
@@ -234,7 +253,7 @@ class MissionClient:
                         return
                     continue  # a stale ack from an earlier transfer
                 if msg.type != mavlink.MAV_MISSION_INVALID_SEQUENCE or current is None:
-                    raise MissionRejected(msg.type, "upload")
+                    raise MissionRejected(msg.type, _refused_what(items, current))
                 report.tolerated_acks.append(mission_result_name(msg.type))
                 if resent and current + 1 < count:
                     # A resent `current` was refused as out of sequence: the vehicle holds it
@@ -267,7 +286,7 @@ class MissionClient:
         start = time.monotonic()
         count_msg = self._exchange(
             lambda: self.conn.mav.mission_request_list_send(
-                self.target_system, self.target_component, MISSION_TYPE_MISSION),
+                self.target_system, self.target_component, self.mission_type),
             ("MISSION_COUNT",), self.timing.message_timeout, lambda m: True, report,
             "download: MISSION_REQUEST_LIST")
         report.items = count_msg.count
@@ -275,12 +294,12 @@ class MissionClient:
         for seq in range(count_msg.count):
             msg = self._exchange(
                 lambda seq=seq: self.conn.mav.mission_request_int_send(
-                    self.target_system, self.target_component, seq, MISSION_TYPE_MISSION),
+                    self.target_system, self.target_component, seq, self.mission_type),
                 ("MISSION_ITEM_INT", "MISSION_ITEM"), self.timing.item_timeout,
                 lambda m, seq=seq: m.seq == seq, report, f"download: item {seq}")
             items.append(_item_from_message(msg))
         self.conn.mav.mission_ack_send(self.target_system, self.target_component,
-                                       mavlink.MAV_MISSION_ACCEPTED, MISSION_TYPE_MISSION)
+                                       mavlink.MAV_MISSION_ACCEPTED, self.mission_type)
         report.seconds = time.monotonic() - start
         return items, report
 
@@ -289,7 +308,7 @@ class MissionClient:
         report = TransferReport("clear", 0)
         ack = self._exchange(
             lambda: self.conn.mav.mission_clear_all_send(
-                self.target_system, self.target_component, MISSION_TYPE_MISSION),
+                self.target_system, self.target_component, self.mission_type),
             ("MISSION_ACK",), self.timing.message_timeout, lambda m: True, report, "clear")
         if ack.type != mavlink.MAV_MISSION_ACCEPTED:
             raise MissionRejected(ack.type, "clear")
@@ -304,12 +323,14 @@ class MissionClient:
             f"set current {seq}")
 
     def verify(self, items: Sequence[MissionItem]) -> TransferReport:
-        """Download and compare with what was uploaded (home, item 0, is the vehicle's)."""
+        """Download and compare with what was uploaded (on ArduPilot home, item 0, is the
+        vehicle's)."""
         stored, report = self.download()
         if len(stored) != len(items):
             raise MissionMismatch(f"verify: vehicle holds {len(stored)} items, "
                                   f"uploaded {len(items)}")
-        for sent, got in zip(items[1:], stored[1:]):
+        first = 1 if self.home_is_item_0 else 0
+        for sent, got in zip(items[first:], stored[first:]):
             if not sent.same_as(got):
                 raise MissionMismatch(f"verify: item {sent.seq} reads back as {got}, "
                                       f"uploaded {sent}")
@@ -335,6 +356,16 @@ class MissionClient:
                 if not exc.retryable or attempt == attempts:
                     raise
         raise AssertionError("unreachable")
+
+
+def _refused_what(items: Sequence[MissionItem], current: int | None) -> str:
+    """What an error ack refused: the item just sent (the vehicle checks each on arrival)."""
+    if current is None:
+        return "upload: MISSION_COUNT"
+    item = items[current]
+    entry = mavlink.enums["MAV_CMD"].get(item.command)
+    name = entry.name if entry else f"MAV_CMD({item.command})"
+    return f"upload: item {current} ({name}, command {item.command}, frame {item.frame})"
 
 
 def _item_from_message(msg) -> MissionItem:

@@ -1,12 +1,16 @@
 """`drone-sitl`: a simulated quadrotor speaking MAVLink 2 like ArduCopter's SITL, in its own
-process: heartbeat and telemetry, the mission protocol (both request styles), commands with
-COMMAND_ACK, kinematic flight with a speedup factor, fault injection and message signing.
+process: heartbeat and telemetry, the mission protocol (both request styles; flight plan and
+geofence), commands with COMMAND_ACK, the parameter protocol with ArduCopter's names, fences
+enforced per FENCE_ACTION, kinematic flight with a speedup factor, fault injection and message
+signing (timestamps persisted across restarts). Every message type it does not handle is logged
+once.
 
     drone-sitl --address udpin:127.0.0.1:14550 --home -35.3632,149.1652,584 --speedup 20
+    drone-sitl --address udpout:127.0.0.1:14550     # to a GCS that listens (QGC, MAVProxy)
 
-The flight model lives in sitl_vehicle, the mission protocol in sitl_mission, streamed messages
-in sitl_telemetry, the radio (faults, signing) in sitl_link; this module wires them to a socket
-and runs the loop.
+The flight model lives in sitl_vehicle, the mission protocol in sitl_mission, the parameters in
+sitl_params, streamed messages in sitl_telemetry, the radio (faults, signing) in sitl_link; this
+module wires them to a socket and runs the loop.
 """
 from __future__ import annotations
 
@@ -28,6 +32,9 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink  # noqa: E402
 
 from drone_bridge.sitl_link import Faults, FaultyLink  # noqa: E402
 from drone_bridge.sitl_mission import REQUEST_STYLES, MissionServer  # noqa: E402
+from drone_bridge.sitl_params import BY_NAME as PARAM_NAMES  # noqa: E402
+from drone_bridge.sitl_personality import ARDUCOPTER, PERSONALITIES, Personality  # noqa: E402
+from drone_bridge.sitl_params import ParamStore, parse_assignment  # noqa: E402
 from drone_bridge.sitl_telemetry import Telemetry  # noqa: E402
 from drone_bridge.sitl_vehicle import (  # noqa: E402
     ABSOLUTE_FRAMES, FORCE_DISARM_MAGIC, FlightParams, Mode, Refused, Vehicle)
@@ -40,6 +47,8 @@ ADDRESS_KINDS = ("udpin", "udpout", "udp", "tcpin", "tcp")
 COMPONENT_ID = mavlink.MAV_COMP_ID_AUTOPILOT1
 LOOP_PERIOD = 0.02  # wall seconds between simulation steps when nothing arrives
 UDP_PEER_TIMEOUT = 10  # a listening UDP link sends to every peer heard from within this (s)
+# Messages a ground station sends that need no answer from this vehicle (not logged).
+QUIETLY_IGNORED = {"HEARTBEAT", "BAD_DATA"}
 
 
 @dataclass(frozen=True)
@@ -57,6 +66,9 @@ class SitlConfig:
     upload_timeout: float = 8.0
     reboot_after_items: int = 0
     reboot_at: float = 0.0
+    params: tuple[tuple[str, float], ...] = ()  # NAME=VALUE given on the command line
+    personality: Personality = ARDUCOPTER
+    signing_store: str | None = None  # where signing timestamps persist across restarts
 
 
 class SitlEndpoint:
@@ -69,29 +81,39 @@ class SitlEndpoint:
                                           udp_timeout=UDP_PEER_TIMEOUT)
         self.link = FaultyLink(conn, config.faults)
         if config.signing_key is not None:
-            self.link.setup_signing(config.signing_key)
+            self.link.setup_signing(config.signing_key, config.signing_store)
         self.mav = self.link.mav
-        self.vehicle = Vehicle(config.home, config.flight)
-        self.telemetry = Telemetry(self.mav, lambda: self.vehicle, config.speedup)
+        self.params = ParamStore(config.flight, config.sysid)
+        for name, value in config.params:
+            problem = self.params.set(name, value)
+            if problem:
+                raise ValueError(problem)
+        self.personality = config.personality
+        self.vehicle = self._new_vehicle()
+        self.telemetry = Telemetry(self.mav, lambda: self.vehicle, config.speedup,
+                                   self.personality)
         self.mission = MissionServer(self.mav, self.vehicle, request_style=config.request_style,
                                      max_items=config.max_items, item_timeout=config.item_timeout,
                                      upload_timeout=config.upload_timeout,
-                                     on_item=self._on_item_received)
+                                     on_item=self._on_item_received,
+                                     seq_offset=self.personality.seq_offset)
         self.stopping = False
         self.reboot_requested = False
         self._items_received = 0
         self._reboots_done = 0
         self._peers: set[tuple[int, int]] = set()
         self._rejections_reported: dict[str, float] = {}
+        self._ignored: set[str] = set()  # message types logged once as not handled
         self._commands = {
             mavlink.MAV_CMD_COMPONENT_ARM_DISARM: self._cmd_arm_disarm,
             mavlink.MAV_CMD_NAV_TAKEOFF: self._cmd_takeoff,
             mavlink.MAV_CMD_NAV_LAND: lambda p, m: self.vehicle.set_mode(Mode.LAND),
             mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH: lambda p, m: self.vehicle.set_mode(Mode.RTL),
-            mavlink.MAV_CMD_MISSION_START: lambda p, m: self.vehicle.start_mission(int(p[0])),
+            mavlink.MAV_CMD_MISSION_START: lambda p, m: self.vehicle.start_mission(
+                int(p[0]) + self.personality.seq_offset if p[0] else 0),
             mavlink.MAV_CMD_DO_SET_MODE: self._cmd_set_mode,
             mavlink.MAV_CMD_DO_SET_MISSION_CURRENT: lambda p, m: self.vehicle.set_current(
-                int(p[0])),
+                int(p[0]) + self.personality.seq_offset),
             mavlink.MAV_CMD_DO_CHANGE_SPEED: lambda p, m: self.vehicle.set_speed(p[1]),
             mavlink.MAV_CMD_REQUEST_MESSAGE: self._cmd_request_message,
             mavlink.MAV_CMD_SET_MESSAGE_INTERVAL: self._cmd_set_message_interval,
@@ -100,7 +122,11 @@ class SitlEndpoint:
             mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: lambda p, m: self._send_message(
                 mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION),
             mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: self._cmd_reboot,
+            mavlink.MAV_CMD_DO_FENCE_ENABLE: lambda p, m: self.vehicle.enable_fence(round(p[0])),
         }
+        self._param_handlers = {"PARAM_REQUEST_LIST": self._on_param_request_list,
+                                "PARAM_REQUEST_READ": self._on_param_request_read,
+                                "PARAM_SET": self._on_param_set}
 
     # ----- the loop -----
     def run(self) -> None:
@@ -123,15 +149,17 @@ class SitlEndpoint:
             self._publish_events()
             self.telemetry.send_due(now)
             self.link.flush()
+            self.link.save_signing_state_due()
             if self.reboot_requested or self._reboot_time_reached():
                 self.reboot()
             self.link.wait(max(0.0, min(LOOP_PERIOD, self.telemetry.next_wakeup() - now)))
         log.info("shutting down; link: %s", self.link.stats)
+        self.link.save_signing_state()
         self.link.conn.close()
 
     def _boot(self) -> None:
         self.telemetry.restart()
-        self.vehicle.say(mavlink.MAV_SEVERITY_INFO, "ArduCopter V4.5.0 (drone-sitl)")
+        self.vehicle.say(mavlink.MAV_SEVERITY_INFO, self.personality.banner)
         self._publish_events()
 
     def reboot(self) -> None:
@@ -139,11 +167,19 @@ class SitlEndpoint:
         log.warning("rebooting (mission and state are lost)")
         self.reboot_requested = False
         self._reboots_done += 1
-        self.vehicle = Vehicle(self.config.home, self.config.flight)
+        self.link.save_signing_state()
+        self.vehicle = self._new_vehicle()
         self.mission.vehicle = self.vehicle
         self.mission.reset()
         self.mav.seq = 0
         self._boot()
+
+    def _new_vehicle(self) -> Vehicle:
+        """A vehicle as it boots: the stored parameters, the personality's behaviour."""
+        vehicle = Vehicle(self.config.home, self.params.flight(self.config.flight))
+        vehicle.starts_mission_on_ground = self.personality.starts_mission_on_ground
+        vehicle.fence_on_upload = self.personality.fence_on_upload
+        return vehicle
 
     def _reboot_time_reached(self) -> bool:
         at = self.config.reboot_at
@@ -170,6 +206,11 @@ class SitlEndpoint:
             self._on_command(msg)
         elif kind == "SET_MODE":
             self._on_set_mode_message(msg)
+        elif kind in self._param_handlers:
+            self._param_handlers[kind](msg)
+        elif kind not in QUIETLY_IGNORED and kind not in self._ignored:
+            self._ignored.add(kind)
+            log.info("ignoring %s messages (not simulated; logged once)", kind)
 
     def _addressed_to_us(self, msg: mavlink.MAVLink_message) -> bool:
         system = getattr(msg, "target_system", 0)
@@ -224,17 +265,51 @@ class SitlEndpoint:
         self.vehicle.takeoff(altitude)
 
     def _cmd_set_mode(self, params: list[float], msg) -> None:
-        self._set_mode(int(params[0]), int(params[1]))
+        self._check_custom(int(params[0]))
+        self._enter(self.personality.mode_from_command(params))
 
     def _set_mode(self, base_mode: int, custom_mode: int) -> None:
+        self._check_custom(base_mode)
+        self._enter(self.personality.mode_from_custom(custom_mode))
+
+    def _check_custom(self, base_mode: int) -> None:
         if not base_mode & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-            raise Refused("Mode change: only custom (ArduCopter) modes are supported")
-        try:
-            mode = Mode(custom_mode)
-        except ValueError:
-            raise Refused(f"Mode change: mode {custom_mode} is not simulated") from None
+            raise Refused("Mode change: only custom modes are supported")
+
+    def _enter(self, mode: Mode) -> None:
         self.vehicle.set_mode(mode)
         log.info("mode %s", mode.name)
+
+    # ----- parameters -----
+    def _send_param(self, name: str) -> None:
+        self.mav.param_value_send(name.encode(), self.params.values[name],
+                                  self.params.mav_type(name), len(self.params.values),
+                                  self.params.names.index(name))
+
+    def _on_param_request_list(self, msg) -> None:
+        for name in self.params.names:
+            self._send_param(name)
+
+    def _on_param_request_read(self, msg) -> None:
+        names = self.params.names
+        if 0 <= msg.param_index < len(names):
+            self._send_param(names[msg.param_index])
+        elif msg.param_id in self.params.values:
+            self._send_param(msg.param_id)
+        else:
+            log.info("PARAM_REQUEST_READ of unknown parameter %r (index %d)", msg.param_id,
+                     msg.param_index)
+
+    def _on_param_set(self, msg) -> None:
+        problem = self.params.set(msg.param_id, msg.param_value)
+        if problem:
+            log.info("PARAM_SET refused: %s", problem)
+            if msg.param_id in self.params.values:  # answer with the value it keeps
+                self._send_param(msg.param_id)
+            return
+        log.info("parameter %s = %g", msg.param_id, self.params.values[msg.param_id])
+        self.vehicle.set_params(self.params.flight(self.vehicle.params))
+        self._send_param(msg.param_id)
 
     def _cmd_request_message(self, params: list[float], msg) -> None:
         self._send_message(int(params[0]))
@@ -266,8 +341,9 @@ class SitlEndpoint:
                 log.info("STATUSTEXT %s", text)
                 self.mav.statustext_send(severity, text.encode()[:50])
             elif event.kind == "reached":
-                log.info("reached item %d", event.value)
-                self.mav.mission_item_reached_send(event.value)
+                seq = event.value - self.personality.seq_offset
+                log.info("reached item %d", seq)
+                self.mav.mission_item_reached_send(seq)
             elif event.kind == "current":
                 self.telemetry.send(mavlink.MAVLINK_MSG_ID_MISSION_CURRENT)
             elif event.kind == "home":
@@ -335,6 +411,18 @@ def _bounded(kind, low: float, high: float | None = None, what: str = "value"):
     return parse
 
 
+def _assignment(text: str) -> tuple[str, float]:
+    try:
+        return parse_assignment(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
+def default_signing_store(sysid: int) -> str:
+    state = os.environ.get("XDG_STATE_HOME") or os.path.expanduser("~/.local/state")
+    return os.path.join(state, "drone-sitl", f"signing-{sysid}.json")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="drone-sitl", description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.ArgumentDefaultsHelpFormatter)
@@ -342,8 +430,14 @@ def build_parser() -> argparse.ArgumentParser:
     positive = _bounded(float, 1e-3, what="a positive number")
     non_negative = _bounded(float, 0.0, what="a non-negative number")
     p.add_argument("--address", default=DEFAULT_ADDRESS,
-                   help="pymavlink address to serve on (udpin:/tcpin: listen; udpin sends to "
-                        f"every peer heard within {UDP_PEER_TIMEOUT} s)")
+                   help="pymavlink address: udpin:HOST:PORT listens for a ground station that "
+                        "sends first (pymavlink udpout:, the bridge's default) and answers every "
+                        f"peer heard within {UDP_PEER_TIMEOUT} s; udpout:HOST:PORT (or udp:) "
+                        "sends to a ground station that listens (pymavlink udpin: + "
+                        "wait_heartbeat(), QGroundControl and MAVProxy on 14550, MAVSDK "
+                        "udpin://0.0.0.0:14540); tcpin:HOST:PORT serves TCP clients one at a "
+                        "time (like ArduCopter SITL's tcp:5760); tcp:HOST:PORT connects to a "
+                        "TCP server")
     p.add_argument("--allow-remote", action="store_true",
                    help="allow an address that is not on 127.0.0.0/8")
     p.add_argument("--home", type=parse_home, default=DEFAULT_HOME, help="LAT,LON,ALT (AMSL m)")
@@ -352,11 +446,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--request-style", choices=REQUEST_STYLES, default="ardupilot",
                    help="request upload items with MISSION_REQUEST (ardupilot) or "
                         "MISSION_REQUEST_INT (px4)")
+    p.add_argument("--autopilot", choices=sorted(PERSONALITIES), default="ardupilot",
+                   help="the flight stack to play: ardupilot (ArduCopter modes, home as "
+                        "mission item 0) or px4 (PX4 main/sub modes such as AUTO.MISSION, "
+                        "missions from item 0, take-off by arming in AUTO.MISSION)")
     p.add_argument("--sysid", type=_bounded(int, 1, 255, "sysid"), default=1,
                    help="MAVLink system id of the vehicle (component id is 1, the autopilot)")
     p.add_argument("--signing-key", type=parse_key, default=None,
                    help="MAVLink 2 signing secret (64 hex digits): sign all sent messages and "
                         "reject unsigned ones")
+    p.add_argument("--signing-store", default=None, metavar="FILE",
+                   help="where the signing timestamps persist, so packets captured before a "
+                        "restart are refused after it (the signing spec); default: "
+                        "$XDG_STATE_HOME/drone-sitl/signing-SYSID.json")
+    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                   type=_assignment,
+                   help="set an ArduCopter parameter at boot (repeatable): "
+                        f"{', '.join(sorted(PARAM_NAMES))}")
     faults = p.add_argument_group("fault injection")
     faults.add_argument("--loss", type=probability, default=0.0,
                         help="drop this fraction of packets in each direction")
@@ -386,10 +492,12 @@ def build_parser() -> argparse.ArgumentParser:
                         help="RTL climbs to at least this height above home, m")
     flight.add_argument("--battery-capacity", type=positive, default=d.battery_capacity,
                         help="mAh (about 14 A when flying: low battery RTL at 20%%)")
-    flight.add_argument("--geofence-radius", type=non_negative, default=d.geofence_radius,
-                        help="cylinder radius around home, m; breach -> RTL (0: no fence)")
+    flight.add_argument("--geofence-radius", type=non_negative, default=0.0,
+                        help="enable the fences with this circle radius around home, m "
+                             "(FENCE_ENABLE=1, FENCE_RADIUS; breach -> FENCE_ACTION, RTL by "
+                             "default); 0: fences off (FENCE_ENABLE=0)")
     flight.add_argument("--geofence-altitude", type=positive, default=d.geofence_altitude,
-                        help="cylinder height above home, m (with --geofence-radius)")
+                        help="FENCE_ALT_MAX, m above home")
     flight.add_argument("--gps-delay", type=non_negative, default=d.gps_delay,
                         help="simulated seconds from boot to the first 3D fix")
     flight.add_argument("--disarm-delay", type=non_negative, default=d.disarm_delay,
@@ -414,8 +522,9 @@ def config_from_args(args: argparse.Namespace) -> SitlConfig:
         cruise_speed=args.cruise_speed, climb_rate=args.climb_rate,
         descent_rate=args.descent_rate, acceleration=args.acceleration,
         acceptance_radius=args.acceptance_radius, rtl_altitude=args.rtl_altitude,
-        battery_capacity=args.battery_capacity, geofence_radius=args.geofence_radius,
-        geofence_altitude=args.geofence_altitude,
+        battery_capacity=args.battery_capacity,
+        geofence_radius=args.geofence_radius or FlightParams.geofence_radius,
+        fence_enabled=args.geofence_radius > 0, geofence_altitude=args.geofence_altitude,
         gps_delay=args.gps_delay, disarm_delay=args.disarm_delay)
     return SitlConfig(address=args.address, home=args.home, speedup=args.speedup,
                       request_style=args.request_style, sysid=args.sysid,
@@ -423,7 +532,9 @@ def config_from_args(args: argparse.Namespace) -> SitlConfig:
                       max_items=args.max_items, item_timeout=args.item_timeout,
                       upload_timeout=args.upload_timeout,
                       reboot_after_items=args.reboot_after_items,
-                      reboot_at=args.reboot_at_seconds)
+                      reboot_at=args.reboot_at_seconds, params=tuple(args.param),
+                      personality=PERSONALITIES[args.autopilot],
+                      signing_store=args.signing_store or default_signing_store(args.sysid))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -437,6 +548,8 @@ def main(argv: list[str] | None = None) -> int:
                         format="drone-sitl: %(message)s")
     try:
         endpoint = SitlEndpoint(config_from_args(args))
+    except ValueError as error:
+        parser.error(str(error))
     except OSError as error:
         print(f"drone-sitl: cannot open {args.address}: {error}", file=sys.stderr)
         return 1

@@ -1,13 +1,17 @@
 """The SITL's radio: a pymavlink connection with fault injection (loss, delay and duplication in
 each direction) and the MAVLink 2 signing policy (sign everything sent; accept only signed
-messages, apart from heartbeats, and report what was rejected).
+messages, apart from heartbeats, and report what was rejected). As the signing spec asks, the
+timestamps are persisted (our own, and the last one accepted from each stream), so a packet
+captured before a restart is refused after it.
 
 Outgoing faults sit between pymavlink's encoder and the socket (the link stands in for
 `mav.file`), so a dropped packet still used its sequence number, as on a real radio.
 """
 from __future__ import annotations
 
+import json
 import logging
+import os
 import random
 import socket
 import time
@@ -20,6 +24,7 @@ log = logging.getLogger("drone-sitl")
 
 UNSIGNED_ALLOWED = {mavlink.MAVLINK_MSG_ID_HEARTBEAT, mavlink.MAVLINK_MSG_ID_RADIO_STATUS}
 MAX_MESSAGES_PER_POLL = 200
+SIGNING_EPOCH = 1420070400  # 1 January 2015, where MAVLink signing timestamps start
 
 
 @dataclass(frozen=True)
@@ -47,6 +52,21 @@ class LinkStats:
         return ", ".join(f"{k}={v}" for k, v in vars(self).items())
 
 
+def load_signing_state(path: str) -> dict:
+    """Saved signing timestamps ({} when there are none or the file is unreadable): the link's
+    own timestamp (10 us units since 2015) and {(link, system, component): last accepted}."""
+    try:
+        with open(path) as saved:
+            state = json.load(saved)
+        streams = {(int(a), int(b), int(c)): int(ts) for a, b, c, ts in state["streams"]}
+        return {"timestamp": int(state["timestamp"]), "streams": streams}
+    except FileNotFoundError:
+        return {}
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        log.warning("signing: ignoring unreadable timestamp store %s: %s", path, error)
+        return {}
+
+
 class FaultyLink:
     """Wraps a mavutil connection; `poll()` returns the messages that got through."""
 
@@ -60,16 +80,47 @@ class FaultyLink:
         self._incoming: deque[tuple[float, mavlink.MAVLink_message]] = deque()
         self._rejections: list[str] = []
         self._bad_signatures_seen = 0
+        self._store: str | None = None
+        self._last_saved = 0.0
         conn.mav.file = self  # every mav.*_send() now goes through write()
 
     @property
     def mav(self) -> mavlink.MAVLink:
         return self.conn.mav
 
-    def setup_signing(self, key: bytes) -> None:
-        """Sign what we send; accept unsigned (or badly signed) messages only if harmless."""
+    def setup_signing(self, key: bytes, store: str | None = None) -> None:
+        """Sign what we send; accept unsigned (or badly signed) messages only if harmless.
+        With a `store`, carry on from the timestamps saved there (never earlier than now)."""
+        self._store = store
+        saved = load_signing_state(store) if store else {}
+        now = int((max(time.time(), SIGNING_EPOCH) - SIGNING_EPOCH) * 100_000)
         self.conn.setup_signing(key, sign_outgoing=True,
-                                allow_unsigned_callback=self._allow_unsigned)
+                                allow_unsigned_callback=self._allow_unsigned,
+                                initial_timestamp=max(now, saved.get("timestamp", 0)))
+        self.conn.mav.signing.stream_timestamps.update(saved.get("streams", {}))
+        self.save_signing_state()
+
+    def save_signing_state(self) -> None:
+        """Write the signing timestamps to the store (at start, shutdown, reboot and every
+        minute: the spec's "at least once a minute")."""
+        signing = self.conn.mav.signing
+        self._last_saved = self.clock()
+        if self._store is None or signing.secret_key is None:
+            return
+        state = {"timestamp": signing.timestamp,
+                 "streams": [[*key, ts] for key, ts in signing.stream_timestamps.items()]}
+        try:
+            os.makedirs(os.path.dirname(os.path.abspath(self._store)), exist_ok=True)
+            tmp = f"{self._store}.tmp"
+            with open(tmp, "w") as out:
+                json.dump(state, out)
+            os.replace(tmp, self._store)
+        except OSError as error:
+            log.warning("signing: cannot save timestamps to %s: %s", self._store, error)
+
+    def save_signing_state_due(self) -> None:
+        if self._store is not None and self.clock() - self._last_saved >= 60.0:
+            self.save_signing_state()
 
     def _allow_unsigned(self, mav: mavlink.MAVLink, msg_id: int) -> bool:
         bad_signature = mav.signing.badsig_count > self._bad_signatures_seen

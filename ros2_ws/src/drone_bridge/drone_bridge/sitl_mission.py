@@ -3,8 +3,10 @@ ArduPilot's MissionItemProtocol: the vehicle drives an upload by requesting item
 (MISSION_REQUEST in ArduPilot style, MISSION_REQUEST_INT in PX4 style), re-requests on its own
 timeout, answers an item that is not the one requested with MAV_MISSION_INVALID_SEQUENCE without
 giving up, aborts on a bad item, and cancels a stalled upload. Uploads are staged and replace the
-stored mission only when complete. Only MAV_MISSION_TYPE_MISSION and whole-mission uploads are
-supported (other types and MISSION_WRITE_PARTIAL_LIST get MAV_MISSION_UNSUPPORTED).
+stored list only when complete. Two mission types are served: the flight plan
+(MAV_MISSION_TYPE_MISSION, item 0 is home) and the geofence (MAV_MISSION_TYPE_FENCE: polygon
+vertices and circles, numbered from 0, as ArduPilot's AC_PolyFence_loader). Rally points and
+MISSION_WRITE_PARTIAL_LIST get MAV_MISSION_UNSUPPORTED.
 """
 from __future__ import annotations
 
@@ -15,11 +17,14 @@ from typing import Callable
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from drone_bridge.sitl_vehicle import GLOBAL_FRAMES, MissionItem, Refused, Vehicle, item_problem
+from drone_bridge.sitl_vehicle import (GLOBAL_FRAMES, MissionItem, Refused, Vehicle,
+                                       fence_item_problem, item_problem)
 
 log = logging.getLogger("drone-sitl")
 
 REQUEST_STYLES = ("ardupilot", "px4")
+MISSION, FENCE = mavlink.MAV_MISSION_TYPE_MISSION, mavlink.MAV_MISSION_TYPE_FENCE
+SERVED_TYPES = (MISSION, FENCE)
 INVALID_COORDINATE = 2**31 - 1  # beyond any latitude or longitude in degE7
 FLOAT_FRAMES = {mavlink.MAV_FRAME_GLOBAL_INT: mavlink.MAV_FRAME_GLOBAL,
                 mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT}
@@ -31,6 +36,7 @@ class Upload:
 
     peer: tuple[int, int]
     count: int
+    mission_type: int = MISSION
     items: list[MissionItem] = field(default_factory=list)
     last_request: float = 0.0
     last_receive: float = 0.0
@@ -60,7 +66,7 @@ class MissionServer:
 
     def __init__(self, mav: mavlink.MAVLink, vehicle: Vehicle, *, request_style: str = "ardupilot",
                  max_items: int = 700, item_timeout: float = 0.25, upload_timeout: float = 8.0,
-                 on_item: Callable[[int], None] | None = None):
+                 on_item: Callable[[int], None] | None = None, seq_offset: int = 0):
         if request_style not in REQUEST_STYLES:
             raise ValueError(f"request style must be one of {REQUEST_STYLES}, not {request_style!r}")
         self.mav = mav
@@ -70,6 +76,9 @@ class MissionServer:
         self.item_timeout = item_timeout
         self.upload_timeout = upload_timeout
         self.on_item = on_item
+        # PX4 numbers a mission from its first item (seq_offset 1): the vehicle keeps
+        # ArduPilot's numbering, home at 0, and the protocol's seq is one less.
+        self.seq_offset = seq_offset
         self.upload: Upload | None = None
         self._completed: tuple[tuple[int, int], int] | None = None  # peer, count of last upload
         self._handlers = {
@@ -90,8 +99,8 @@ class MissionServer:
 
     def handle(self, msg: mavlink.MAVLink_message, now: float) -> None:
         """Dispatch one mission message addressed to us."""
-        mission_type = getattr(msg, "mission_type", mavlink.MAV_MISSION_TYPE_MISSION)
-        if mission_type != mavlink.MAV_MISSION_TYPE_MISSION and msg.get_type() != "MISSION_ACK":
+        mission_type = getattr(msg, "mission_type", MISSION)
+        if mission_type not in SERVED_TYPES and msg.get_type() != "MISSION_ACK":
             log.info("refusing %s for mission type %d", msg.get_type(), mission_type)
             self._ack(msg, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)
             return
@@ -104,7 +113,8 @@ class MissionServer:
             return
         if now - up.last_receive > self.upload_timeout:
             log.warning("mission upload timed out at item %d of %d", up.next_seq, up.count)
-            self.mav.mission_ack_send(*up.peer, mavlink.MAV_MISSION_OPERATION_CANCELLED)
+            self.mav.mission_ack_send(*up.peer, mavlink.MAV_MISSION_OPERATION_CANCELLED,
+                                      up.mission_type)
             self.upload = None
         elif now - up.last_request > self.item_timeout:
             self._request_next(now)
@@ -132,14 +142,14 @@ class MissionServer:
             self.upload = None
             self._commit(msg, [])
             return
-        log.info("mission upload of %d items from %s", msg.count, peer)
-        self.upload = Upload(peer, msg.count, last_receive=now)
+        log.info("%s upload of %d items from %s", _kind(msg.mission_type), msg.count, peer)
+        self.upload = Upload(peer, msg.count, msg.mission_type, last_receive=now)
         self._request_next(now)
 
     def _on_item(self, msg: mavlink.MAVLink_message, now: float) -> None:
         peer = (msg.get_srcSystem(), msg.get_srcComponent())
         up = self.upload
-        if up is None:
+        if up is None or msg.mission_type != up.mission_type:
             if self._completed == (peer, msg.seq + 1):
                 self._ack(msg, mavlink.MAV_MISSION_ACCEPTED)  # our final ack was lost
             else:
@@ -153,11 +163,14 @@ class MissionServer:
             self._ack(msg, mavlink.MAV_MISSION_INVALID_SEQUENCE)
             return
         item = item_from_message(msg)
-        problem = item_problem(item) if msg.seq > 0 else None  # item 0 is the home placeholder
+        if up.mission_type == FENCE:
+            problem = fence_item_problem(item)
+        else:  # ArduPilot's item 0 is the home placeholder
+            problem = item_problem(item) if msg.seq + self.seq_offset > 0 else None
         if problem is not None:
             name = mavlink.enums["MAV_MISSION_RESULT"][problem].name
-            log.info("rejecting item %d (command %d, frame %d): %s",
-                     msg.seq, item.command, item.frame, name)
+            log.info("rejecting %s item %d (command %d, frame %d): %s",
+                     _kind(up.mission_type), msg.seq, item.command, item.frame, name)
             self._ack(msg, problem)
             self.upload = None
             return
@@ -175,15 +188,30 @@ class MissionServer:
             self._request_next(now)
 
     def _commit(self, msg: mavlink.MAVLink_message, items: list[MissionItem]) -> None:
-        self.vehicle.replace_mission(items)
-        log.info("mission stored: %d items", max(0, len(items) - 1))
+        if msg.mission_type == FENCE:
+            try:
+                self.vehicle.replace_fence(items)
+            except Refused as refused:
+                self.vehicle.say(mavlink.MAV_SEVERITY_WARNING, refused.reason)
+                self._ack(msg, mavlink.MAV_MISSION_INVALID)
+                return
+            log.info("fence stored: %d items", len(items))
+        else:
+            self.vehicle.replace_mission([self.vehicle.home_item()] * self.seq_offset + items)
+            log.info("mission stored: %d items", max(0, len(items) + self.seq_offset - 1))
         self._ack(msg, mavlink.MAV_MISSION_ACCEPTED)
+
+    def _stored(self, mission_type: int) -> list[MissionItem]:
+        """The list a download reads, in protocol numbering."""
+        if mission_type == FENCE:
+            return self.vehicle.fence
+        return self.vehicle.mission[self.seq_offset:]
 
     def _request_next(self, now: float) -> None:
         up = self.upload
         send = self.mav.mission_request_send if self.request_style == "ardupilot" \
             else self.mav.mission_request_int_send
-        send(*up.peer, up.next_seq, mavlink.MAV_MISSION_TYPE_MISSION)
+        send(*up.peer, up.next_seq, up.mission_type)
         up.last_request = now
 
     # ----- download, clear, current -----
@@ -192,7 +220,7 @@ class MissionServer:
             self._ack(msg, mavlink.MAV_MISSION_DENIED)
             return
         self.mav.mission_count_send(msg.get_srcSystem(), msg.get_srcComponent(),
-                                    len(self.vehicle.mission), mavlink.MAV_MISSION_TYPE_MISSION)
+                                    len(self._stored(msg.mission_type)), msg.mission_type)
 
     def _on_request(self, msg: mavlink.MAVLink_message, now: float) -> None:
         """MISSION_REQUEST_INT is answered with MISSION_ITEM_INT, the deprecated MISSION_REQUEST
@@ -200,42 +228,49 @@ class MissionServer:
         if self.upload is not None:
             self._ack(msg, mavlink.MAV_MISSION_DENIED)
             return
-        mission = self.vehicle.mission
-        if not 0 <= msg.seq < len(mission):
+        stored = self._stored(msg.mission_type)
+        if not 0 <= msg.seq < len(stored):
             self._ack(msg, mavlink.MAV_MISSION_INVALID_SEQUENCE)
             return
-        item = self.vehicle.home_item() if msg.seq == 0 else mission[msg.seq]
-        fields = (msg.get_srcSystem(), msg.get_srcComponent(), msg.seq, item.frame, item.command,
-                  int(msg.seq == self.vehicle.current), item.autocontinue,
+        home = msg.mission_type == MISSION and msg.seq + self.seq_offset == 0
+        item = self.vehicle.home_item() if home else stored[msg.seq]
+        current = msg.seq + self.seq_offset == self.vehicle.current
+        # ArduPilot stores no frame, only "relative altitude or not": it answers with the float
+        # frame numbers (3, not 6) whichever message carries the item.
+        fields = (msg.get_srcSystem(), msg.get_srcComponent(), msg.seq,
+                  FLOAT_FRAMES.get(item.frame, item.frame), item.command,
+                  int(msg.mission_type == MISSION and current),
+                  item.autocontinue,
                   item.param1, item.param2, item.param3, item.param4)
         if msg.get_type() == "MISSION_REQUEST_INT":
-            self.mav.mission_item_int_send(*fields, item.x, item.y, item.z,
-                                           mavlink.MAV_MISSION_TYPE_MISSION)
+            self.mav.mission_item_int_send(*fields, item.x, item.y, item.z, msg.mission_type)
         else:
             if item.frame in GLOBAL_FRAMES:
-                frame, x, y = FLOAT_FRAMES.get(item.frame, item.frame), item.x * 1e-7, item.y * 1e-7
+                x, y = item.x * 1e-7, item.y * 1e-7
             else:
-                frame, x, y = item.frame, float(item.x), float(item.y)
-            self.mav.mission_item_send(*fields[:3], frame, *fields[4:], x, y, item.z,
-                                       mavlink.MAV_MISSION_TYPE_MISSION)
+                x, y = float(item.x), float(item.y)
+            self.mav.mission_item_send(*fields, x, y, item.z, msg.mission_type)
 
     def _on_clear_all(self, msg: mavlink.MAVLink_message, now: float) -> None:
         if self.upload is not None:
             self._ack(msg, mavlink.MAV_MISSION_ERROR)
             return
         try:
-            self.vehicle.clear_mission()
+            if msg.mission_type == FENCE:
+                self.vehicle.replace_fence([])
+            else:
+                self.vehicle.clear_mission()
         except Refused as refused:
             self.vehicle.say(mavlink.MAV_SEVERITY_WARNING, refused.reason)
             self._ack(msg, mavlink.MAV_MISSION_ERROR)
             return
         self._completed = None
-        log.info("mission cleared")
+        log.info("%s cleared", _kind(msg.mission_type))
         self._ack(msg, mavlink.MAV_MISSION_ACCEPTED)
 
     def _on_set_current(self, msg: mavlink.MAVLink_message, now: float) -> None:
         try:
-            self.vehicle.set_current(msg.seq)
+            self.vehicle.set_current(msg.seq + self.seq_offset)
         except Refused as refused:
             self.vehicle.say(mavlink.MAV_SEVERITY_WARNING, refused.reason)
 
@@ -253,6 +288,13 @@ class MissionServer:
         self._ack(msg, mavlink.MAV_MISSION_UNSUPPORTED)  # whole-mission uploads only
 
     def _ack(self, msg: mavlink.MAVLink_message, result: int,
-             mission_type: int = mavlink.MAV_MISSION_TYPE_MISSION) -> None:
+             mission_type: int | None = None) -> None:
+        """MISSION_ACK to the sender, for the mission type its message was about."""
+        if mission_type is None:
+            mission_type = getattr(msg, "mission_type", MISSION)
         self.mav.mission_ack_send(msg.get_srcSystem(), msg.get_srcComponent(), result,
                                   mission_type)
+
+
+def _kind(mission_type: int) -> str:
+    return "fence" if mission_type == FENCE else "mission"

@@ -10,6 +10,7 @@ from typing import Callable
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from drone_bridge.sitl_personality import ARDUCOPTER, Personality
 from drone_bridge.sitl_vehicle import Mode, Vehicle
 
 SENSORS = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
@@ -42,8 +43,10 @@ def default_periods(speedup: float) -> dict[int, float]:
 class Telemetry:
     """Sends the vehicle's state through `mav` when each message falls due."""
 
-    def __init__(self, mav: mavlink.MAVLink, vehicle: Callable[[], Vehicle], speedup: float):
+    def __init__(self, mav: mavlink.MAVLink, vehicle: Callable[[], Vehicle], speedup: float,
+                 personality: Personality = ARDUCOPTER):
         self.mav = mav
+        self.personality = personality
         self.vehicle = vehicle  # a getter: the vehicle object is replaced on reboot
         self.defaults = default_periods(speedup)
         self.periods = dict(self.defaults)
@@ -100,12 +103,22 @@ class Telemetry:
         if v.armed:
             base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
         state = mavlink.MAV_STATE_ACTIVE if v.armed else mavlink.MAV_STATE_STANDBY
-        self.mav.heartbeat_send(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
-                                base, int(v.mode), state)
+        self.mav.heartbeat_send(mavlink.MAV_TYPE_QUADROTOR, self.personality.mav_autopilot,
+                                base, self.personality.custom_mode(v.mode), state)
 
     def _sys_status(self, v: Vehicle) -> None:
+        """Sensors present, enabled and healthy; the geofence bit as ArduPilot sets it: present
+        while a fence is configured, enabled while fences are on, healthy unless breached."""
+        present, enabled = SENSORS, SENSORS
         healthy = SENSORS if v.has_position else SENSORS & ~mavlink.MAV_SYS_STATUS_SENSOR_GPS
-        self.mav.sys_status_send(SENSORS, SENSORS, healthy, 200, round(v.battery_voltage * 1000),
+        fence = mavlink.MAV_SYS_STATUS_GEOFENCE
+        if v.fence_present:
+            present |= fence
+        if v.fence_enabled:
+            enabled |= fence
+        if v.fence_healthy:
+            healthy |= fence
+        self.mav.sys_status_send(present, enabled, healthy, 200, round(v.battery_voltage * 1000),
                                  round(v.battery_current * 100), round(v.battery_remaining),
                                  0, 0, 0, 0, 0, 0)
 
@@ -119,7 +132,8 @@ class Telemetry:
             mavlink.GPS_FIX_TYPE_3D_FIX if fixed else mavlink.GPS_FIX_TYPE_NO_FIX,
             round(lat * 1e7), round(lon * 1e7), round(alt * 1000),
             121 if fixed else 9999, 200 if fixed else 9999, round(ground_speed * 100),
-            round(course * 100), 10 if fixed else 0)
+            round(course * 100), 10 if fixed else 0,
+            h_acc=300 if fixed else 0, v_acc=500 if fixed else 0)  # mm, 1 sigma
 
     def _extended_sys_state(self, v: Vehicle) -> None:
         self.mav.extended_sys_state_send(mavlink.MAV_VTOL_STATE_UNDEFINED, v.landed_state)
@@ -133,7 +147,8 @@ class Telemetry:
             state = mavlink.MISSION_STATE_ACTIVE
         else:
             state = mavlink.MISSION_STATE_NOT_STARTED
-        self.mav.mission_current_send(v.current, len(v.mission) - 1, state,
+        seq = max(0, v.current - self.personality.seq_offset)
+        self.mav.mission_current_send(seq, len(v.mission) - 1, state,
                                       1 if v.mode == Mode.AUTO else 0)
 
     def _home_position(self, v: Vehicle) -> None:

@@ -13,6 +13,8 @@ import enum
 import math
 from dataclasses import dataclass, field
 
+import shapely
+
 from osm_map_server.geodesy import LocalFrame
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -31,9 +33,10 @@ class Mode(enum.IntEnum):
     LOITER = 5
     RTL = 6
     LAND = 9
+    BRAKE = 17
 
 
-NEEDS_POSITION = {Mode.AUTO, Mode.GUIDED, Mode.LOITER, Mode.RTL}
+NEEDS_POSITION = {Mode.AUTO, Mode.GUIDED, Mode.LOITER, Mode.RTL, Mode.BRAKE}
 ARMABLE = {Mode.STABILIZE, Mode.GUIDED, Mode.LOITER}
 USER_TAKEOFF = {Mode.GUIDED, Mode.LOITER}
 
@@ -91,21 +94,109 @@ class MissionItem:
         return self.frame in GLOBAL_FRAMES and (self.x != 0 or self.y != 0)
 
 
+# AP_Mission::sanity_check_params: which of param1-4 may be NaN, per command (any other NaN,
+# and any infinity, is MAV_MISSION_INVALID_PARAMn); param 4 (yaw) may be NaN on these.
+NAN_PARAMS_ALLOWED = {mavlink.MAV_CMD_NAV_WAYPOINT: {4}, mavlink.MAV_CMD_NAV_LAND: {4},
+                      mavlink.MAV_CMD_NAV_TAKEOFF: {4}, mavlink.MAV_CMD_NAV_VTOL_TAKEOFF: {4},
+                      mavlink.MAV_CMD_NAV_VTOL_LAND: {3, 4}}
+_INVALID_PARAM = {1: mavlink.MAV_MISSION_INVALID_PARAM1, 2: mavlink.MAV_MISSION_INVALID_PARAM2,
+                  3: mavlink.MAV_MISSION_INVALID_PARAM3, 4: mavlink.MAV_MISSION_INVALID_PARAM4}
+LOCATION_ALT_MAX_M = 83_000  # ArduPilot's Location altitude limit
+
+
 def item_problem(item: MissionItem) -> int | None:
-    """The MAV_MISSION_RESULT that rejects this item on upload, or None when it is acceptable."""
+    """The MAV_MISSION_RESULT that rejects this item on upload, or None when it is acceptable:
+    ArduPilot's checks in their order (AP_Mission::mavlink_int_to_mission_cmd): NaN and
+    infinite params 1-4, the command, then for commands with a location its latitude,
+    longitude and altitude (param 7 is not looked at otherwise, so DO_CHANGE_SPEED may carry
+    NaN there, as MAVSDK sends it)."""
+    nan_ok = NAN_PARAMS_ALLOWED.get(item.command, set())
+    for n, value in enumerate((item.param1, item.param2, item.param3, item.param4), start=1):
+        if math.isinf(value) or (math.isnan(value) and n not in nan_ok):
+            return _INVALID_PARAM[n]
     if item.command not in SUPPORTED_COMMANDS:
         return mavlink.MAV_MISSION_UNSUPPORTED
     if item.frame not in GLOBAL_FRAMES and not (
             item.frame == mavlink.MAV_FRAME_MISSION and item.command in POSITIONLESS_COMMANDS):
         return mavlink.MAV_MISSION_UNSUPPORTED_FRAME
-    if not math.isfinite(item.z):
+    if item.command in POSITIONLESS_COMMANDS:
+        return None
+    if abs(item.x) > 90 * 10**7:
+        return mavlink.MAV_MISSION_INVALID_PARAM5_X
+    if abs(item.y) > 180 * 10**7:
+        return mavlink.MAV_MISSION_INVALID_PARAM6_Y
+    if not math.isfinite(item.z) or abs(item.z) >= LOCATION_ALT_MAX_M:
         return mavlink.MAV_MISSION_INVALID_PARAM7
-    if item.frame in GLOBAL_FRAMES:
-        if abs(item.x) > 90 * 10**7:
-            return mavlink.MAV_MISSION_INVALID_PARAM5_X
-        if abs(item.y) > 180 * 10**7:
-            return mavlink.MAV_MISSION_INVALID_PARAM6_Y
     return None
+
+
+FENCE_ALT_MAX, FENCE_CIRCLE, FENCE_POLYGON = 1, 2, 4  # FENCE_TYPE bits
+FENCE_ACTIONS = {1: Mode.RTL, 2: Mode.LAND, 3: Mode.RTL, 4: Mode.BRAKE, 5: Mode.RTL,
+                 6: Mode.BRAKE}  # FENCE_ACTION -> the mode a breach switches to (0: report)
+FENCE_VERTEX = {mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION: True,
+                mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION: False}
+FENCE_CIRCLES = {mavlink.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION: True,
+                 mavlink.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION: False}
+FENCE_COMMANDS = {*FENCE_VERTEX, *FENCE_CIRCLES, mavlink.MAV_CMD_NAV_FENCE_RETURN_POINT}
+
+
+def fence_item_problem(item: MissionItem) -> int | None:
+    """The MAV_MISSION_RESULT that rejects a fence item on upload, or None."""
+    if item.command not in FENCE_COMMANDS:
+        return mavlink.MAV_MISSION_UNSUPPORTED
+    if item.frame not in GLOBAL_FRAMES:
+        return mavlink.MAV_MISSION_UNSUPPORTED_FRAME
+    if item.command in FENCE_VERTEX and not (math.isfinite(item.param1) and item.param1 >= 3):
+        return mavlink.MAV_MISSION_INVALID_PARAM1
+    if item.command in FENCE_CIRCLES and not (math.isfinite(item.param1) and item.param1 > 0):
+        return mavlink.MAV_MISSION_INVALID_PARAM1
+    if abs(item.x) > 90 * 10**7:
+        return mavlink.MAV_MISSION_INVALID_PARAM5_X
+    if abs(item.y) > 180 * 10**7:
+        return mavlink.MAV_MISSION_INVALID_PARAM6_Y
+    return None
+
+
+@dataclass(frozen=True)
+class FenceZone:
+    """One polygon or circle of the fence, in ENU metres about home."""
+
+    name: str
+    inclusion: bool
+    polygon: shapely.Polygon
+
+    def breached(self, east: float, north: float, margin: float = 0.0) -> bool:
+        """Outside an inclusion zone, or inside an exclusion zone (grown by `margin`)."""
+        here = shapely.Point(east, north)
+        if self.inclusion:
+            return not self.polygon.buffer(-margin).contains(here)
+        return self.polygon.buffer(margin).contains(here)
+
+
+def fence_zones(items: list[MissionItem], frame: LocalFrame, home_alt: float) -> list[FenceZone]:
+    """The zones of a fence upload; Refused when a polygon's vertex count does not add up."""
+    zones, n = [], 0
+    while n < len(items):
+        item = items[n]
+        if item.command in FENCE_CIRCLES:
+            east, north, _ = frame.to_enu(item.x / 1e7, item.y / 1e7, home_alt)
+            zones.append(FenceZone(f"circle {n}", FENCE_CIRCLES[item.command],
+                                   shapely.Point(east, north).buffer(item.param1)))
+            n += 1
+        elif item.command in FENCE_VERTEX:
+            count = int(item.param1)
+            vertices = items[n:n + count]
+            if len(vertices) < count or any(v.command != item.command or int(v.param1) != count
+                                            for v in vertices):
+                raise Refused(f"Fence: polygon at item {n} does not have its {count} vertices")
+            ring = [frame.to_enu(v.x / 1e7, v.y / 1e7, home_alt)[:2] for v in vertices]
+            kind = "inclusion" if FENCE_VERTEX[item.command] else "exclusion"
+            zones.append(FenceZone(f"polygon {kind} {n}", FENCE_VERTEX[item.command],
+                                   shapely.Polygon(ring)))
+            n += count
+        else:  # the return point: where a breach RTL goes (not simulated: home)
+            n += 1
+    return zones
 
 
 @dataclass(frozen=True)
@@ -122,8 +213,13 @@ class FlightParams:
     battery_capacity: float = 5000.0  # mAh
     low_battery: float = 20.0  # percent: RTL
     critical_battery: float = 10.0  # percent: LAND
-    geofence_radius: float = 0.0  # m around home, 0 = no fence
-    geofence_altitude: float = 100.0  # FENCE_ALT_MAX, m above home (with a fence radius set)
+    geofence_radius: float = 300.0  # FENCE_RADIUS, m around home (circle fence)
+    geofence_altitude: float = 100.0  # FENCE_ALT_MAX, m above home (altitude fence)
+    fence_enabled: bool = False  # FENCE_ENABLE (MAV_CMD_DO_FENCE_ENABLE switches it too)
+    fence_type: int = FENCE_ALT_MAX | FENCE_CIRCLE | FENCE_POLYGON  # FENCE_TYPE bits
+    fence_action: int = 1  # FENCE_ACTION: 0 report, 1 RTL, 2 land, 3/5 (Smart)RTL, 4 brake
+    fence_margin: float = 2.0  # FENCE_MARGIN, m: arming refused this close to a fence
+    arming_check: int = 1  # ARMING_CHECK: 0 skips the pre-arm checks
     gps_delay: float = 1.5  # simulated seconds from boot to a 3D fix
     disarm_delay: float = 0.0  # simulated seconds landed and idle before auto-disarm, 0 = never
 
@@ -167,10 +263,16 @@ class Vehicle:
     _idle_since: float = 0.0
     _battery_failsafe: int = 0  # 0 none, 1 low (RTL), 2 critical (LAND)
     _fence_breached: bool = False
+    fence: list[MissionItem] = field(default_factory=list)  # MAV_MISSION_TYPE_FENCE items
+    fence_enabled: bool = False  # now (FENCE_ENABLE at boot, then DO_FENCE_ENABLE)
+    starts_mission_on_ground: bool = False  # PX4: armed on the ground, AUTO takes off
+    fence_on_upload: bool = False  # PX4: an uploaded fence is enforced at once
+    _zones: list[FenceZone] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         self.frame = LocalFrame(*self.home)
         self.speed = self.params.cruise_speed
+        self.fence_enabled = self.params.fence_enabled
         self.mission = [self.home_item()]
 
     # ----- what the vehicle reports -----
@@ -237,12 +339,15 @@ class Vehicle:
     def arm(self) -> None:
         if self.armed:
             return
-        if not self.has_position:
+        checks = self.params.arming_check != 0
+        if checks and not self.has_position:
             raise Refused("PreArm: Need 3D Fix", mavlink.MAV_RESULT_TEMPORARILY_REJECTED)
         if self.mode not in ARMABLE:
             raise Refused("Arm: Mode not armable")
-        if self.battery_remaining <= self.params.critical_battery:
+        if checks and self.battery_remaining <= self.params.critical_battery:
             raise Refused("PreArm: Battery below minimum")
+        if checks and self.fence_enabled and self.fence_breaches(self.params.fence_margin):
+            raise Refused("PreArm: Fence: vehicle outside fence")
         self.armed = True
         self._idle_since = self.time
         self.say(mavlink.MAV_SEVERITY_INFO, "Arming motors")
@@ -271,7 +376,7 @@ class Vehicle:
         self._hold_until = None
         if mode == Mode.AUTO:
             self.mission_running = False
-            if not self.landed:
+            if not self.landed or (self.armed and self.starts_mission_on_ground):
                 self._run_mission()
         elif self.landed:  # RTL and LAND stay on the ground; LAND disarms there
             self._hold_here()
@@ -382,14 +487,64 @@ class Vehicle:
             else:
                 self.say(mavlink.MAV_SEVERITY_WARNING, "Battery 1 is low: RTL")
                 self._failsafe_to(Mode.RTL)
-        radius = self.params.geofence_radius
-        if radius > 0:
-            breach = "circle" if math.hypot(self.position[0], self.position[1]) > radius else \
-                "altitude" if self.position[2] > self.params.geofence_altitude else None
-            if breach and not self._fence_breached and self.mode not in (Mode.RTL, Mode.LAND):
-                self.say(mavlink.MAV_SEVERITY_CRITICAL, f"Fence breached: {breach}, RTL")
-                self._failsafe_to(Mode.RTL)
-            self._fence_breached = breach is not None
+        breaches = self.fence_breaches() if self.fence_enabled else []
+        if breaches and not self._fence_breached and self.mode not in (Mode.RTL, Mode.LAND):
+            action = FENCE_ACTIONS.get(self.params.fence_action)
+            self.say(mavlink.MAV_SEVERITY_CRITICAL,
+                     f"Fence breached: {', '.join(breaches)}, {action.name if action else 'report'}")
+            if action is not None:
+                self._failsafe_to(action)
+        self._fence_breached = bool(breaches)
+
+    # ----- fences (AC_Fence) -----
+    def fence_breaches(self, margin: float = 0.0) -> list[str]:
+        """The enabled fences the vehicle is outside of (or `margin` metres from leaving)."""
+        p, found = self.params, []
+        east, north, up = self.position
+        if p.fence_type & FENCE_ALT_MAX and up > p.geofence_altitude - margin:
+            found.append("altitude")
+        if p.fence_type & FENCE_CIRCLE and math.hypot(east, north) > p.geofence_radius - margin:
+            found.append("circle")
+        if p.fence_type & FENCE_POLYGON:
+            found.extend(zone.name for zone in self._zones if zone.breached(east, north, margin))
+        return found
+
+    @property
+    def fence_present(self) -> bool:
+        """Some fence is configured (SYS_STATUS geofence 'present' bit)."""
+        types = self.params.fence_type
+        return bool(types & (FENCE_ALT_MAX | FENCE_CIRCLE) or (types & FENCE_POLYGON
+                                                               and self._zones))
+
+    @property
+    def fence_healthy(self) -> bool:
+        return not self._fence_breached
+
+    def replace_fence(self, items: list[MissionItem]) -> None:
+        """Store an uploaded fence; Refused when its polygons do not add up."""
+        self._zones = fence_zones(items, self.frame, self.home[2])
+        self.fence = list(items)
+        self._fence_breached = False
+        if self.fence_on_upload:
+            self.fence_enabled = bool(items)
+
+    def enable_fence(self, how: int) -> None:
+        """MAV_CMD_DO_FENCE_ENABLE: 0 disables, 1 enables (2, floor only, is not simulated)."""
+        if how not in (0, 1):
+            raise Refused("Fence: only enable (1) and disable (0) are simulated",
+                          mavlink.MAV_RESULT_UNSUPPORTED)
+        self.fence_enabled = bool(how)
+        if not how:
+            self._fence_breached = False
+        self.say(mavlink.MAV_SEVERITY_INFO, f"Fence {'enabled' if how else 'disabled'}")
+
+    def set_params(self, params: FlightParams) -> None:
+        """New parameters (PARAM_SET): they apply from now on."""
+        if params.cruise_speed != self.params.cruise_speed:
+            self.speed = params.cruise_speed
+        if params.fence_enabled != self.params.fence_enabled:
+            self.fence_enabled = params.fence_enabled
+        self.params = params
 
     def _failsafe_to(self, mode: Mode) -> None:
         self.mission_running = False

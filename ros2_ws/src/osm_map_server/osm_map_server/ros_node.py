@@ -12,7 +12,7 @@ from typing import Callable
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 
@@ -35,8 +35,10 @@ def parameter(description: str, *, floats: tuple[float, float] | None = None,
 
 
 def run_node(make_node: Callable[[], Node], name: str,
-             startup_errors: tuple[type[BaseException], ...] = ()) -> None:
-    """Init rclpy, build the node and spin it until Ctrl-C or an external shutdown.
+             startup_errors: tuple[type[BaseException], ...] = (),
+             executor: Callable[[], Executor] = SingleThreadedExecutor) -> None:
+    """Init rclpy, build the node and spin it (in `executor`: a node whose services wait
+    for another thread runs a MultiThreadedExecutor) until Ctrl-C or an external shutdown.
 
     A startup error (a parameter out of its range or of the wrong type, or one of
     `startup_errors`, raised while building the node) becomes one "cannot start: ..." error
@@ -50,7 +52,7 @@ def run_node(make_node: Callable[[], Node], name: str,
             rclpy.logging.get_logger(name).error(f"cannot start: {err}")
             sys.exit(1)
         try:
-            rclpy.spin(node)
+            rclpy.spin(node, executor=executor())
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         finally:
