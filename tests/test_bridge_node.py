@@ -177,7 +177,7 @@ def test_new_plan_replaces_the_running_one_and_the_link_comes_back(spawn, ros_no
     graph.wait_link("connected")
     assert graph.drone[-1]["reconnects"] >= 1
     failed = graph.wait_state("second", "failed")
-    assert "restarted" in failed["error"], failed  # the vehicle's boot clock went back
+    assert "restarted" in failed["error"], (failed, bridge.output())  # boot clock went back
     graph.send_plan("third", route_to(env, by_distance[0]), sec=202)
     assert graph.wait_state("third", "done", "failed")["state"] == "done", bridge.output()
     assert bridge.popen.poll() is None, bridge.output()

@@ -501,11 +501,14 @@ class Vehicle:
             raise CommandRefused(exc.args[0]) from None
         if self._expected_mode != mode:
             self._expected_mode, self._expected_mode_seen = mode, False
-        if self.telemetry.mode == mode:
+        if self.telemetry.mode == mode:  # a heartbeat (or an earlier ack) showed it
+            self._expected_mode_seen = True
             return
         self.command_ok(mavlink.MAV_CMD_DO_SET_MODE, *params,
                         confirm=self._heartbeat_shows(lambda t: t.mode == mode))
-        self.telemetry.mode = mode
+        # Confirmed (heartbeats sent before the change arrive before its ack): a later boot
+        # mode in a heartbeat means a restart, even if none showed this mode yet.
+        self.telemetry.mode, self._expected_mode_seen = mode, True
 
     def read_param(self, name: str, timeout: float | None = None) -> float:
         """A parameter's value (PARAM_REQUEST_READ, resent on silence like a command);
