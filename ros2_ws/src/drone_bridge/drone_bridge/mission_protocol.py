@@ -8,7 +8,9 @@ node and the `drone-mission` CLI share it. Built to the spec and to ArduPilot's 
   adapted to the measured round trip: early on a fast link, later on a slow one, never past the
   spec's per-message timeout (1.5 s); we only give up after the spec's budget, (retries + 1) x
   the per-message (1.5 s) or per-item (250 ms) timeout, or x the round-trip timeout where the
-  link is slower than that, since the last progress;
+  link is slower than that, since the last progress; while the vehicle is still heard (its
+  telemetry keeps arriving) a lossy link is not a dead one, and the budget stretches up to
+  LIVE_LINK_BUDGETS times (40% loss each way fails 5 retries 7% of the time per message);
 - ArduPilot answers a duplicate item with MISSION_ACK MAV_MISSION_INVALID_SEQUENCE and keeps the
   transfer open, so that ack is not fatal mid-upload; it also tells us that the vehicle holds
   the item we resent, i.e. its request for the next one was lost, which we answer at once
@@ -42,6 +44,9 @@ _STRAY_ITEM_ACKS = {mavlink.MAV_MISSION_ACCEPTED, mavlink.MAV_MISSION_ERROR,
                     mavlink.MAV_MISSION_INVALID_SEQUENCE}
 _RETRYABLE_RESULTS = {mavlink.MAV_MISSION_ERROR, mavlink.MAV_MISSION_INVALID_SEQUENCE,
                       mavlink.MAV_MISSION_OPERATION_CANCELLED, mavlink.MAV_MISSION_DENIED}
+
+
+LIVE_LINK_BUDGETS = 4  # how many budgets a transfer may take while the vehicle is still heard
 
 
 class MissionError(RuntimeError):
@@ -131,8 +136,9 @@ class MissionClient:
     def __init__(self, conn: mavutil.mavfile, target_system: int, target_component: int = 1,
                  timing: Timing = Timing(), log: Callable[[str], None] | None = None,
                  rtt: RttEstimator | None = None, mission_type: int = MISSION_TYPE_MISSION,
-                 home_is_item_0: bool = True):
+                 home_is_item_0: bool = True, last_heard: Callable[[], float] | None = None):
         self.conn = conn
+        self._last_heard = last_heard  # monotonic time the vehicle was last heard at all
         self.mission_type = mission_type
         # ArduPilot keeps home in item 0 of the flight plan and overwrites what we send there.
         self.home_is_item_0 = home_is_item_0 and mission_type == MISSION_TYPE_MISSION
@@ -173,6 +179,15 @@ class MissionClient:
         `base` or the link's round-trip timeout where that is longer."""
         return (self.timing.retries + 1) * max(base, self._retransmit_after(base))
 
+    def _given_up(self, budget_end: float, budget: float) -> bool:
+        """The budget is spent, and the vehicle has been silent for all of the last budget or
+        has had LIVE_LINK_BUDGETS of them."""
+        now = time.monotonic()
+        if now < budget_end:
+            return False
+        alive = self._last_heard is not None and now - self._last_heard() < budget
+        return not alive or now >= budget_end + (LIVE_LINK_BUDGETS - 1) * budget
+
     def _send_item(self, item: MissionItem) -> None:
         self.conn.mav.mission_item_int_send(
             self.target_system, self.target_component, item.seq, item.frame, item.command, 0,
@@ -183,12 +198,13 @@ class MissionClient:
                   accept: Callable[[object], bool], report: TransferReport, what: str):
         """Send, then wait for an accepted reply; resend on silence within the budget. An error
         MISSION_ACK instead (ArduPilot: DENIED while an upload is in progress) fails by name."""
-        budget_end = time.monotonic() + self._budget(base_timeout)
-        resent = False
+        budget = self._budget(base_timeout)
+        budget_end = time.monotonic() + budget
+        resent, resends = False, 0
         while True:
             sent_at = time.monotonic()
             send()
-            wait_end = min(budget_end, sent_at + self._retransmit_after(base_timeout))
+            wait_end = sent_at + self._retransmit_after(base_timeout)
             while (msg := self._recv((*types, "MISSION_ACK"), wait_end)) is not None:
                 if msg.get_type() == "MISSION_ACK" and "MISSION_ACK" not in types:
                     if msg.type not in _STRAY_ITEM_ACKS:
@@ -197,9 +213,9 @@ class MissionClient:
                     if not resent:  # Karn: only unambiguous round trips count
                         self._rtt.sample(time.monotonic() - sent_at)
                     return msg
-            if time.monotonic() >= budget_end:
-                raise MissionTimeout(f"{what}: no answer after {self.timing.retries} retries")
-            resent = True
+            if self._given_up(budget_end, budget):
+                raise MissionTimeout(f"{what}: no answer after {resends} resends")
+            resent, resends = True, resends + 1
             report.retransmissions += 1
 
     # ---- operations ----
@@ -236,11 +252,12 @@ class MissionClient:
         send(None)
         while True:
             timeout = self.timing.message_timeout if current is None else self.timing.item_timeout
-            budget_end = progress_at + self._budget(timeout)
+            budget = self._budget(timeout)
+            budget_end = progress_at + budget
             msg = self._recv(("MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"),
-                             min(budget_end, sent_at + self._retransmit_after(timeout)))
+                             sent_at + self._retransmit_after(timeout))
             if msg is None:
-                if time.monotonic() >= budget_end:
+                if self._given_up(budget_end, budget):
                     where = "MISSION_COUNT" if current is None else f"item {current}"
                     raise MissionTimeout(f"upload: vehicle silent after {where} "
                                          f"({report.retransmissions} resends)")

@@ -213,7 +213,8 @@ class Vehicle:
                 self.rtt = RttEstimator()
                 clients = dict(target_system=self.target_system,
                                target_component=self.target_component, timing=self.timing,
-                               log=self.log, rtt=self.rtt)
+                               log=self.log, rtt=self.rtt,
+                               last_heard=lambda: self.telemetry.last_heard)
                 self.mission = MissionClient(self.conn, **clients,
                                              home_is_item_0=self.autopilot.home_is_item_0)
                 self.fence = MissionClient(self.conn, **clients, mission_type=MISSION_TYPE_FENCE)
