@@ -6,9 +6,11 @@ string STATE_WAITING_FOR_LINK="waiting_for_link"
 string STATE_UPLOADING="uploading"
 string STATE_STARTING="starting"
 string STATE_FLYING="flying"
+string STATE_LINK_LOST="link_lost"
 string STATE_DONE="done"
 string STATE_FAILED="failed"
 string STATE_REPLACED="replaced"
+string STATE_ABORTED="aborted"
 
 string id                     # the plan being flown, or empty
 string state                  # one of the STATE_ values
@@ -18,5 +20,6 @@ int32 total                   # mission items, home (item 0) included
 int32 waypoints               # NAV_WAYPOINT items
 string[] landmarks_reached    # landmark waypoints reached, in order
 bool done                     # every item flown
-string error                  # why the mission failed (state failed), or empty
+string error                  # why it failed or was aborted, what a link_lost outage is, or empty
 string plan_file              # the .plan file the mission was exported to, or empty
+int32 fence_items             # fence items (avoid-clause polygon vertices) put on the vehicle
