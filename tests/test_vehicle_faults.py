@@ -65,7 +65,7 @@ def test_a_reboot_mid_upload_is_recognised_and_the_start_begins_again(spawn, tmp
 @pytest.mark.parametrize("seed", [11, 12])
 def test_twenty_waypoints_complete_at_forty_percent_loss_each_way(spawn, tmp_path, seed) -> None:
     """Commands are confirmed by the mode and arming the heartbeats show when their acks are
-    lost (bench/bench_lossy_flights.py flies 10 seeds and prints the figures)."""
+    lost (bench/bench_vehicle_faults.py flies 10 seeds and prints the figures)."""
     address, _ = start_sitl(spawn, "--speedup", "50", "--loss", "0.4", "--seed", str(seed))
     done = fly(address, twenty_waypoints(tmp_path))
     assert done.returncode == 0, done.stderr + done.stdout
