@@ -9,13 +9,13 @@ import sys
 from pathlib import Path
 
 import pytest
-from drone_bridge.interfaces import mission_status_json
+from drone_bridge.interfaces import ACTIVE_STATES, FINAL_STATES, mission_status_json
 from nav_msgs.msg import Path as PathMsg
 from sensor_msgs.msg import NavSatFix
 from std_msgs.msg import String
 
 from ltl_planner_node import ltl
-from ltl_planner_node.interfaces import result_from_json
+from ltl_planner_node.interfaces import ended_mission, result_from_json
 from ltl_planner_node.planner import plan
 from osm_map_server.environment import load_environment
 from osm_map_server.interfaces import environment_to_json
@@ -141,6 +141,14 @@ def test_planner_node_end_to_end(spawn, ros_node, helsinki):
         ended = f"instr-11.{attempt}"
     assert not any(r["superseded"] and r["id"] == ended for r in wire.results)
     assert planner.popen.poll() is None, planner.output()
+
+
+def test_every_final_state_of_the_bridge_ends_the_plan_being_flown() -> None:
+    """The planner's reading of /mission/status against the bridge's own state lists (the
+    planner cannot import the bridge: it is the bridge's dependency)."""
+    for state in FINAL_STATES + ACTIVE_STATES:
+        status = json.dumps({"id": "instr-1", "state": state})
+        assert ended_mission(status) == ("instr-1" if state in FINAL_STATES else None), state
 
 
 def test_planner_node_plans_patrols_and_keeps_its_deadline(spawn, ros_node, helsinki):

@@ -15,6 +15,8 @@
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>osm_map_server</exec_depend>
   <exec_depend>ltl_planner_node</exec_depend>
+  <exec_depend>ltl_parser_node</exec_depend>
+  <exec_depend>drone_ltl_interfaces</exec_depend>
   <exec_depend>python3-pymavlink-pip</exec_depend>
   <exec_depend>python3-shapely</exec_depend>
   <test_depend>python3-pytest</test_depend>

@@ -57,6 +57,9 @@ Services (std_srvs/Trigger): `/drone/abort` holds (ArduPilot GUIDED, PX4 AUTO.LO
 lands, per the `abort_action` parameter; `/drone/return_home` switches to RTL. Both end the
 mission in flight as "aborted"; `success` and `message` say what the vehicle did.
 
+Action (drone_ltl_interfaces/FlyInstruction): `/fly_instruction` flies one instruction in plain
+English to its end (drone_bridge.fly_action: stages, feedback, what a cancel does).
+
 Subscribed: `/plan/path` (nav_msgs/Path, frame "map"), `/plan/result` (String JSON, keys in
 ltl_planner_node.interfaces; its `stamp` equals the header stamp of the matching path, which is
 how a path gets its id), `/map/graph` (latched; the ENU origin and landmark cells).
@@ -77,6 +80,7 @@ DRONE_STATUS_TOPIC = "/drone/status"
 MISSION_STATUS_TOPIC = "/mission/status"
 ABORT_SERVICE = "/drone/abort"
 RETURN_HOME_SERVICE = "/drone/return_home"
+FLY_INSTRUCTION_ACTION = "/fly_instruction"
 
 OPTIONAL_FLOAT = (float, type(None))
 OPTIONAL_BOOL = (bool, type(None))

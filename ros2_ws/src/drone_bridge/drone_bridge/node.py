@@ -30,6 +30,7 @@ from std_srvs.srv import Trigger
 
 from drone_bridge import interfaces
 from drone_bridge.autopilot import ARDUPILOT
+from drone_bridge.fly_action import MAX_GOALS, FlyInstructionServer
 from drone_bridge.fence import (FenceError, avoided_landmarks, check_mission_clear,
                                 check_vehicle_fences, fence_items, fence_zones)
 from drone_bridge.interfaces import ACTIVE_STATES, FINAL_STATES
@@ -419,13 +420,16 @@ PARAMETERS: dict[str, tuple[Any, ParameterDescriptor]] = {
     "service_timeout": (15.0, parameter("wait for the vehicle in /drone/abort and "
                                         "/drone/return_home, s", floats=(1.0, 120.0),
                                         read_only=False)),
+    "instruction_timeout": (120.0, parameter(
+        "FlyInstruction: wait for the parser's and the planner's answers and for the flight "
+        "to begin, s", floats=(1.0, 3600.0), read_only=False)),
 }
 ABORT_ACTIONS = ("hold", "land")
 
 
 class BridgeNode(Node):
-    """Subscribes plans and the map; publishes fix, pose and status; serves abort and
-    return-home; delegates MAVLink to the MissionRunner."""
+    """Subscribes plans and the map; publishes fix, pose and status; serves abort,
+    return-home and the FlyInstruction action; delegates MAVLink to the MissionRunner."""
 
     def __init__(self) -> None:
         super().__init__(NODE_NAME)
@@ -467,6 +471,10 @@ class BridgeNode(Node):
                             callback_group=services)
         self.create_service(Trigger, interfaces.RETURN_HOME_SERVICE, self._on_return_home,
                             callback_group=services)
+        self.fly_server = FlyInstructionServer(
+            self, lambda action: self.runner.request(
+                action, self.get_parameter("service_timeout").value),
+            lambda name: self.get_parameter(name).value)
         self.create_timer(0.1, self._publish_mission_status)
         self.create_timer(0.2, self._publish_vehicle)
         self.create_timer(0.1, self._dispatch_paths)
@@ -516,6 +524,7 @@ class BridgeNode(Node):
             self.get_logger().error(f"ignoring /plan/result: {exc}")
             return
         self._results[stamp] = payload
+        self.fly_server.on_plan_result(payload)
         while len(self._results) > 100:
             self._results.popitem(last=False)
 
@@ -550,6 +559,10 @@ class BridgeNode(Node):
         the runner (or report why not)."""
         mission_id = self._mission_id(msg)
         result = self._results.get(self._stamp(msg))
+        if not self.fly_server.take_up(mission_id):
+            self.runner.report(mission_id, "aborted", "its FlyInstruction goal was canceled "
+                               "before the flight")
+            return
         if result and result.get("error"):
             self.runner.report(mission_id, "failed", f"planner error: {result['error']}")
             return
@@ -622,7 +635,10 @@ class BridgeNode(Node):
     def _publish_mission_status(self) -> None:
         for status in self.runner.drain_one_off():
             self.mission_pub.publish(String(data=interfaces.mission_status_json(status)))
-        text = interfaces.mission_status_json(self.runner.snapshot())
+            self.fly_server.on_mission_status(status)
+        status = self.runner.snapshot()
+        self.fly_server.on_mission_status(status)
+        text = interfaces.mission_status_json(status)
         now = time.monotonic()
         if text != self._last_status or now - self._last_status_time >= 1.0:
             self.mission_pub.publish(String(data=text))
@@ -661,6 +677,7 @@ class BridgeNode(Node):
             self.pose_pub.publish(pose)
 
     def destroy_node(self) -> None:
+        self.fly_server.destroy()
         self.runner.stop()
         self.runner.join(timeout=3.0)
         super().destroy_node()
@@ -693,4 +710,6 @@ def nav_sat_fix(t: Telemetry, stamp) -> NavSatFix:
 
 
 def main() -> None:
-    run_node(BridgeNode, NODE_NAME, executor=MultiThreadedExecutor)
+    # Threads for the timers and subscriptions, the two services and every followed goal.
+    run_node(BridgeNode, NODE_NAME,
+             executor=lambda: MultiThreadedExecutor(num_threads=MAX_GOALS + 4))

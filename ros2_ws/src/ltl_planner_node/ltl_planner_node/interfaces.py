@@ -64,7 +64,7 @@ STAMP_KEYS: dict[str, type] = {"sec": int, "nanosec": int}
 PARSE_RESULT_KEYS: dict[str, type | tuple[type, ...]] = {"id": str, "postfix": _OPTIONAL_STR}
 # The keys of the bridge's /mission/status that the planner reads, and the states that end one.
 MISSION_STATUS_KEYS: dict[str, type | tuple[type, ...]] = {"id": _OPTIONAL_STR, "state": str}
-MISSION_ENDED = ("done", "failed", "replaced")
+MISSION_ENDED = ("done", "failed", "replaced", "aborted")
 
 
 def plan_result(task_id: str, postfix: str, plan: Plan, start: int,
