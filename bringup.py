@@ -3,6 +3,7 @@ available here), and optionally fly one instruction to completion.
 
     .venv/bin/python bringup.py --instruction "Go to the Ateneum, then the National Theatre"
     .venv/bin/python bringup.py --env boston                  # keep serving /instruction
+    .venv/bin/python bringup.py --env area.osm --center 30.2849,-97.7341 --radius 400
     .venv/bin/python bringup.py --only sitl,bridge            # the vehicle's computer ...
     .venv/bin/python bringup.py --only map_server,planner,parser   # ... and the ground station
     .venv/bin/python bringup.py --send "Fly to the Ateneum"   # join a running graph, send, wait
@@ -11,11 +12,13 @@ available here), and optionally fly one instruction to completion.
 Every process shares one ROS_DOMAIN_ID (honoured when set, else picked and printed) with
 discovery limited to this host. Parameters come from one YAML file per environment
 (config/environments/). Each node logs to its own file. Any child dying, or Ctrl-C, shuts every
-child down, and the script says which child and why.
+child down, and the script says which child and why; a bad message on a topic it reads is
+logged and ignored, never the end of the graph.
 """
 from __future__ import annotations
 
 import argparse
+import collections
 import ctypes
 import json
 import os
@@ -43,6 +46,7 @@ NODES = {"sitl": "drone-sitl", "map_server": "map_server", "planner": "planner",
 ROS_NODES = [n for n in NODES if n != "sitl"]
 SUPERVISOR_NAME = "bringup"  # the supervisor's own node name; `--send` joins as bringup_send
 MISSION_ENDS = ("done", "failed", "replaced", "aborted")  # /mission/status: a flight's end
+RESULTS_KEPT = 10_000  # per topic: the newest results a --send or --instruction may look up
 
 
 def pick_domain_id() -> int:
@@ -86,6 +90,33 @@ def load_config(env: str, path: Path | None) -> dict[str, Any]:
         config["nodes"].setdefault(node, {})["environment"] = env
     config["path"] = str(path)
     return config
+
+
+def run_environment(spec: str, center: str | None, radius: float | None,
+                    run_dir: Path) -> str:
+    """The environment every node of this run loads. With a centre or a radius it is `spec`
+    (a registry name or a map file) with those, written as a registry entry of this run
+    (run_dir/registry.yaml, which every node finds through DRONE_LTL_REGISTRY) and named like
+    the file; without, `spec` itself. Raises MapError on a bad centre."""
+    from osm_map_server.environment import REGISTRY_ENV_VAR, parse_center, registry
+
+    if not center and radius is None:
+        return spec
+    known = registry()
+    if spec in known:
+        name, entry = spec, dict(known[spec])
+    else:
+        name, entry = Path(spec).name.split(".")[0], {"source": str(Path(spec).expanduser()
+                                                                    .resolve())}
+    if center:
+        entry["center"] = list(parse_center(center))
+    if radius is not None:
+        entry["radius"] = radius
+    path = run_dir / "registry.yaml"
+    path.write_text(yaml.safe_dump({name: entry}, sort_keys=True))
+    os.environ[REGISTRY_ENV_VAR] = os.pathsep.join(
+        p for p in (os.environ.get(REGISTRY_ENV_VAR), str(path)) if p)
+    return name
 
 
 def write_ros_params(config: dict[str, Any], out: Path) -> Path:
@@ -272,11 +303,15 @@ class Supervisor:
 
     def __init__(self, graph: Graph | None, name: str = f"{SUPERVISOR_NAME}_send"):
         import rclpy
-        from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+        from rclpy.executors import SingleThreadedExecutor
         from sensor_msgs.msg import NavSatFix
         from std_msgs.msg import String
 
-        from rclpy.executors import SingleThreadedExecutor
+        from drone_bridge.interfaces import drone_status_from_json, mission_status_from_json
+        from ltl_parser_node.interfaces import result_from_json as parse_result_from_json
+        from ltl_planner_node.interfaces import result_from_json as plan_result_from_json
+        from osm_map_server.interfaces import LATCHED_QOS
+        from osm_map_server.ros_node import BURST_DEPTH, guarded
 
         # A context of its own, so that several supervisors (tests) can live in one process.
         self._context = rclpy.Context()
@@ -285,32 +320,46 @@ class Supervisor:
         self._executor = SingleThreadedExecutor(context=self._context)
         self._executor.add_node(self.node)
         self.graph = graph
-        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
-                             reliability=ReliabilityPolicy.RELIABLE)
         self.map_json: str | None = None
         self.vehicle_status: dict[str, Any] = {}
-        self.results: dict[str, list[dict[str, Any]]] = {"/ltl/result": [], "/plan/result": [],
-                                                        "/mission/status": []}
-        self.track: list[tuple[float, float]] = []
-        self.instruction_pub = self.node.create_publisher(String, "/instruction", 10)
-        self.node.create_subscription(String, "/map/graph", self._on_map, latched)
-        self.node.create_subscription(String, "/drone/status", self._on_vehicle, 10)
-        self.node.create_subscription(NavSatFix, "/drone/fix", self._on_fix, 10)
-        for topic in self.results:
-            self.node.create_subscription(String, topic,
-                                          lambda m, t=topic: self._on_result(t, m.data), 10)
+        readers = {"/ltl/result": parse_result_from_json, "/plan/result": plan_result_from_json,
+                   "/mission/status": mission_status_from_json}
+        self.results: dict[str, collections.deque[dict[str, Any]]] = {
+            topic: collections.deque(maxlen=RESULTS_KEPT) for topic in readers}
+        self.track: collections.deque[tuple[float, float]] = collections.deque(
+            maxlen=RESULTS_KEPT)
+        self.instruction_pub = self.node.create_publisher(String, "/instruction", BURST_DEPTH)
+        subscriptions = [
+            (String, "/map/graph", self._on_map, LATCHED_QOS),
+            (String, "/drone/status", self._reader(drone_status_from_json, self._on_vehicle), 10),
+            (NavSatFix, "/drone/fix", self._on_fix, 10),
+            *((String, topic, self._reader(read, self.results[topic].append), BURST_DEPTH)
+              for topic, read in readers.items())]
+        for msg_type, topic, callback, qos in subscriptions:
+            self.node.create_subscription(msg_type, topic, guarded(self.node, topic, callback),
+                                          qos)
+
+    def _reader(self, read: Callable[[str], dict[str, Any]],
+                keep: Callable[[dict[str, Any]], None]) -> Callable[[Any], None]:
+        """A callback that reads and checks a message, keeps it, and logs (then ignores) one
+        that does not read."""
+        def on_message(msg) -> None:
+            try:
+                payload = read(msg.data)
+            except ValueError as err:
+                self.node.get_logger().warning(f"ignoring a bad message: {err}")
+                return
+            keep(payload)
+        return on_message
 
     def _on_map(self, msg) -> None:
         self.map_json = msg.data
 
-    def _on_vehicle(self, msg) -> None:
-        self.vehicle_status = json.loads(msg.data)
+    def _on_vehicle(self, status: dict[str, Any]) -> None:
+        self.vehicle_status = status
 
     def _on_fix(self, msg) -> None:
         self.track.append((msg.latitude, msg.longitude))
-
-    def _on_result(self, topic: str, data: str) -> None:
-        self.results[topic].append(json.loads(data))
 
     def spin_until(self, condition: Callable[[], bool], timeout: float, what: str) -> None:
         """Spin until condition() holds, watching the children; raise on a deadline or a death."""
@@ -437,6 +486,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--env", default="helsinki",
                     help="environment: a registry name, an OSM file or a landmarks.json")
+    ap.add_argument("--center", metavar="LAT,LON",
+                    help="region centre in degrees (an OSM file needs one; replaces a "
+                         "registered environment's)")
+    ap.add_argument("--radius", type=float, metavar="METRES",
+                    help="region radius or half side (an OSM file needs one)")
     ap.add_argument("--instruction", help="fly this one instruction to completion, then stop")
     ap.add_argument("--send", metavar="TEXT",
                     help="start nothing: send TEXT to the running graph in ROS_DOMAIN_ID, wait")
@@ -481,11 +535,17 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     run_dir = args.run_dir or ROOT / "runs" / time.strftime("%Y%m%d-%H%M%S")
     run_dir.mkdir(parents=True, exist_ok=True)
-    config = load_config(args.env, args.config)
+    try:
+        env_spec = run_environment(args.env, args.center, args.radius, run_dir)
+        load_environment_cached(env_spec)  # a bad map is one error line, before any process
+        config = load_config(env_spec, args.config)
+    except (OSError, yaml.YAMLError) as err:  # MapError is an OSError too
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     if args.speedup:
         config["sitl"]["speedup"] = args.speedup
     port = args.mavlink_port or free_udp_port()
-    graph = build_graph(only, config, args.env, run_dir, port, args.autopilot)
+    graph = build_graph(only, config, env_spec, run_dir, port, args.autopilot)
     signal.signal(signal.SIGTERM, _interrupt)
     print(f"starting {', '.join(only)} (logs in {run_dir}, parameters from {config['path']})")
     graph.start(os.environ.copy())
@@ -499,7 +559,7 @@ def main(argv: list[str] | None = None) -> int:
             summary = fly_instruction(sup, args.instruction, args.timeout, "bridge" in only)
             print_summary(summary)
             if "plan" in summary:
-                render_summary(args.env, summary, run_dir / "flight.png")
+                render_summary(env_spec, summary, run_dir / "flight.png")
             mission = summary.get("mission") or {}
             ok = not (summary["parse"].get("error") or (summary.get("plan") or {}).get("error")
                       or mission.get("error"))

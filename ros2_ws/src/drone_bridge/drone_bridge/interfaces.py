@@ -66,13 +66,13 @@ how a path gets its id), `/map/graph` (latched; the ENU origin and landmark cell
 """
 from __future__ import annotations
 
-import json
 from typing import Any
 
 from ltl_planner_node.interfaces import PATH_TOPIC  # noqa: F401 (the bridge's input topics)
 from ltl_planner_node.interfaces import RESULT_KEYS, STAMP_KEYS
 from ltl_planner_node.interfaces import RESULT_TOPIC as PLAN_RESULT_TOPIC  # noqa: F401
 from osm_map_server.interfaces import check_keys
+from osm_map_server.safe_json import read_json, write_json
 
 FIX_TOPIC = "/drone/fix"
 POSE_TOPIC = "/drone/pose"
@@ -108,7 +108,7 @@ def status_json(payload: dict[str, Any], keys: dict[str, Any], what: str) -> str
     extra = set(payload) - set(keys)
     if extra:
         raise ValueError(f"{what}: undocumented keys {sorted(extra)}")
-    return json.dumps(payload)
+    return write_json(payload)
 
 
 def drone_status_json(payload: dict[str, Any]) -> str:
@@ -123,12 +123,19 @@ def mission_status_json(payload: dict[str, Any]) -> str:
     return status_json(payload, MISSION_STATUS_KEYS, "/mission/status")
 
 
+def drone_status_from_json(text: str) -> dict[str, Any]:
+    """Read and check a /drone/status message (ValueError with a clear message)."""
+    return check_keys(read_json(text, DRONE_STATUS_TOPIC), DRONE_STATUS_KEYS, DRONE_STATUS_TOPIC)
+
+
+def mission_status_from_json(text: str) -> dict[str, Any]:
+    """Read and check a /mission/status message (ValueError with a clear message)."""
+    return check_keys(read_json(text, MISSION_STATUS_TOPIC), MISSION_STATUS_KEYS,
+                      MISSION_STATUS_TOPIC)
+
+
 def parse_plan_result(text: str) -> tuple[dict, tuple[int, int]]:
     """The /plan/result payload and its (sec, nanosec) stamp; ValueError on bad JSON/keys."""
-    try:
-        payload = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"/plan/result is not JSON: {exc}") from None
-    check_keys(payload, RESULT_KEYS, "/plan/result")
+    payload = check_keys(read_json(text, PLAN_RESULT_TOPIC), RESULT_KEYS, "/plan/result")
     stamp = check_keys(payload["stamp"], STAMP_KEYS, "/plan/result stamp")
     return payload, (stamp["sec"], stamp["nanosec"])

@@ -40,13 +40,14 @@ from drone_bridge.mission_protocol import MissionError, Timing
 from drone_bridge.vehicle import (CommandRefused, Interrupted, LinkLost, MissionStopped,
                                   SigningRejected, Telemetry, Vehicle, VehicleError,
                                   VehicleRebooted, mavlink, read_signing_key)
-from osm_map_server.environment import Environment, MapError
+from osm_map_server.environment import MAX_EXTENT_M, Environment, MapError
 from osm_map_server.interfaces import (GRAPH_TOPIC, LATCHED_QOS, MAP_FRAME, PayloadError,
                                        environment_from_json)
-from osm_map_server.ros_node import parameter, run_node
+from osm_map_server.ros_node import BURST_DEPTH, guarded, one_line, parameter, run_node
 
 NODE_NAME = "bridge"  # its name standalone and in bringup.py (--only, params-file section)
 LANDMARK_MATCH_M = 1.0  # a path pose this close to a landmark (or its cell centre) is that landmark
+MAX_WAITING_PATHS = 100  # paths held for their result or the map; older ones are superseded anyway
 
 
 @dataclass
@@ -460,10 +461,14 @@ class BridgeNode(Node):
         self.fix_pub = self.create_publisher(NavSatFix, interfaces.FIX_TOPIC, 10)
         self.pose_pub = self.create_publisher(PoseStamped, interfaces.POSE_TOPIC, 10)
         self.drone_pub = self.create_publisher(String, interfaces.DRONE_STATUS_TOPIC, 10)
-        self.mission_pub = self.create_publisher(String, interfaces.MISSION_STATUS_TOPIC, 10)
-        self.create_subscription(String, GRAPH_TOPIC, self._on_map, LATCHED_QOS)
-        self.create_subscription(PathMsg, interfaces.PATH_TOPIC, self._on_path, 10)
-        self.create_subscription(String, interfaces.PLAN_RESULT_TOPIC, self._on_result, 10)
+        self.mission_pub = self.create_publisher(String, interfaces.MISSION_STATUS_TOPIC,
+                                                 BURST_DEPTH)
+        self._fly_guarded = guarded(self, interfaces.PATH_TOPIC, self._fly, self._fly_failed)
+        for msg_type, topic, callback, qos in (
+                (String, GRAPH_TOPIC, self._on_map, LATCHED_QOS),
+                (PathMsg, interfaces.PATH_TOPIC, self._on_path, 10),
+                (String, interfaces.PLAN_RESULT_TOPIC, self._on_result, BURST_DEPTH)):
+            self.create_subscription(msg_type, topic, guarded(self, topic, callback), qos)
         # The services wait for the MAVLink thread: their own callback group and a
         # multi-threaded executor (main()) keep status publishing going meanwhile.
         services = MutuallyExclusiveCallbackGroup()
@@ -475,9 +480,9 @@ class BridgeNode(Node):
             self, lambda action: self.runner.request(
                 action, self.get_parameter("service_timeout").value),
             lambda name: self.get_parameter(name).value)
-        self.create_timer(0.1, self._publish_mission_status)
-        self.create_timer(0.2, self._publish_vehicle)
-        self.create_timer(0.1, self._dispatch_paths)
+        for period, callback in ((0.1, self._publish_mission_status),
+                                 (0.2, self._publish_vehicle), (0.1, self._dispatch_paths)):
+            self.create_timer(period, guarded(self, callback.__name__.strip("_"), callback))
         self.runner.start()
 
     # ---- parameters ----
@@ -529,7 +534,7 @@ class BridgeNode(Node):
             self._results.popitem(last=False)
 
     def _on_path(self, msg: PathMsg) -> None:
-        self._paths.append((time.monotonic(), msg))
+        self._paths = self._paths[-(MAX_WAITING_PATHS - 1):] + [(time.monotonic(), msg)]
 
     def _dispatch_paths(self) -> None:
         """Fly the newest path whose result arrived (or waited long enough), once a map is in."""
@@ -543,7 +548,7 @@ class BridgeNode(Node):
             return
         newest = ready[-1]  # it supersedes every path received before it
         self._paths = self._paths[next(i for i, p in enumerate(self._paths) if p is newest) + 1:]
-        self._fly(newest[1])
+        self._fly_guarded(newest[1])
 
     @staticmethod
     def _stamp(msg: PathMsg) -> tuple[int, int]:
@@ -573,6 +578,13 @@ class BridgeNode(Node):
         points = [(p.pose.position.x, p.pose.position.y) for p in msg.poses]
         if not points:
             self.runner.report(mission_id, "failed", "/plan/path has no poses")
+            return
+        outside = next((i for i, point in enumerate(points)
+                        if not all(abs(v) <= MAX_EXTENT_M for v in point)), None)  # NaN too
+        if outside is not None:
+            self.runner.report(mission_id, "failed", f"/plan/path pose {outside} at "
+                               f"{points[outside]} m is not on a map (at most "
+                               f"{MAX_EXTENT_M:g} m from its origin)")
             return
         home = self.runner.vehicle.telemetry.home
         try:
@@ -630,6 +642,10 @@ class BridgeNode(Node):
     @staticmethod
     def _laps_text(loop: Loop) -> str:
         return "until stopped" if loop.laps == FOREVER else f"{loop.laps} times"
+
+    def _fly_failed(self, msg: PathMsg, err: Exception) -> None:
+        self.runner.report(self._mission_id(msg), "failed",
+                           f"internal bridge error: {one_line(err)}")
 
     # ---- outputs ----
     def _publish_mission_status(self) -> None:

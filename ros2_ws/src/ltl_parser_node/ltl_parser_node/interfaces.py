@@ -8,7 +8,8 @@ input; the checks turn into error results so a node never dies of what it was se
 from __future__ import annotations
 
 import inspect
-import json
+import itertools
+import re
 import unicodedata
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,12 +18,16 @@ from typing import Mapping, Protocol, Sequence
 from ltl_parser_node.text import LandmarkMatcher, words
 from ltl_planner_node import ltl
 from osm_map_server.interfaces import check_keys
+from osm_map_server.safe_json import PayloadError, read_json, write_json
 
 INSTRUCTION_TOPIC = "/instruction"
 TASK_TOPIC = "/ltl/task"
 RESULT_TOPIC = "/ltl/result"
 
 MAX_INSTRUCTION_CHARS = 1000
+MAX_MESSAGE_CHARS = 64 * MAX_INSTRUCTION_CHARS
+"""Longest /instruction message read as JSON (the text inside is held to MAX_INSTRUCTION_CHARS)."""
+MAX_ID_CHARS = 200
 DEFAULT_BEAM = 20
 
 _OPTIONAL_STR = (str, type(None))
@@ -74,16 +79,12 @@ def error_result(instruction_id: str, instruction: str, message: str) -> dict:
 
 def result_to_json(result: dict) -> str:
     """Serialise a result after checking it, so that no malformed result is ever published."""
-    return json.dumps(check_result(result), ensure_ascii=False)
+    return write_json(check_result(result))
 
 
 def result_from_json(text: str) -> dict:
     """Read and check a /ltl/result message (raises ValueError with a clear message)."""
-    try:
-        payload = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"/ltl/result is not JSON: {exc}") from exc
-    return check_result(payload)
+    return check_result(read_json(text, RESULT_TOPIC))
 
 
 def check_result(payload: object) -> dict:
@@ -110,34 +111,61 @@ class Instruction:
     text: str
 
 
+_ENVELOPE_START = re.compile(r'\s*\{\s*"')
+_ENVELOPE_ID = re.compile(r'"id"\s*:\s*("(?:[^"\\]|\\.){0,%d}"|-?\d{1,%d})\s*[,}]'
+                          % (MAX_ID_CHARS, MAX_ID_CHARS))
+
+
 def read_instruction(raw: str, default_id: str) -> Instruction:
-    """Unpack plain text or ``{"id", "text"}`` JSON; an object without a string text is an
-    InstructionError. The text itself is checked by ``check_text``."""
+    """Unpack plain text or ``{"id", "text"}`` JSON. An object without a string text, a bad
+    id, or a text that starts like an object but cannot be read (too large, too deep, a
+    number too long) is an InstructionError; anything else that is not a JSON object is plain
+    text. The text itself is checked by ``check_text``."""
     try:
-        payload = json.loads(raw)
-    except (json.JSONDecodeError, RecursionError):
+        payload = read_json(raw, INSTRUCTION_TOPIC, max_chars=MAX_MESSAGE_CHARS)
+    except PayloadError as exc:
+        if _ENVELOPE_START.match(raw):
+            raise InstructionError(f"unreadable instruction JSON: {exc}") from None
         return Instruction(default_id, raw)
     if not isinstance(payload, dict):
         return Instruction(default_id, raw)  # a bare JSON string or number is text too
-    instruction_id = payload.get("id", default_id)
-    if not isinstance(instruction_id, (str, int)) or isinstance(instruction_id, bool):
-        raise InstructionError('instruction JSON "id" must be a string')
+    instruction_id = _checked_id(payload.get("id", default_id))
     text = payload.get("text")
     if not isinstance(text, str):
         raise InstructionError('instruction JSON needs a string "text" (got keys '
-                               f'{sorted(payload)})')
-    return Instruction(str(instruction_id), text)
+                               f'{sorted(payload)[:20]})')
+    return Instruction(instruction_id, text)
+
+
+def _checked_id(value: object) -> str:
+    if not isinstance(value, (str, int)) or isinstance(value, bool):
+        raise InstructionError('instruction JSON "id" must be a string')
+    text = str(value)
+    if len(text) > MAX_ID_CHARS:
+        raise InstructionError(f'instruction JSON "id" is {len(text):,} characters long '
+                               f"(at most {MAX_ID_CHARS})")
+    return text
 
 
 def envelope_id(raw: str, default_id: str) -> str:
-    """The id a raw instruction asked for, even when the rest of it is unusable."""
+    """The id a raw instruction asked for, even when the rest of it is unusable: from the
+    object when it reads, else from a well-formed leading "id" member of the broken text."""
     try:
-        payload = json.loads(raw)
-    except (json.JSONDecodeError, RecursionError):
+        payload = read_json(raw, INSTRUCTION_TOPIC, max_chars=MAX_MESSAGE_CHARS)
+    except PayloadError:
+        found = _ENVELOPE_ID.search(raw[:MAX_MESSAGE_CHARS]) if _ENVELOPE_START.match(raw) \
+            else None
+        if found is None:
+            return default_id
+        try:
+            payload = {"id": read_json(found.group(1), INSTRUCTION_TOPIC)}
+        except PayloadError:
+            return default_id
+    try:
+        return _checked_id(payload["id"]) if isinstance(payload, dict) and "id" in payload \
+            else default_id
+    except InstructionError:
         return default_id
-    candidate = payload.get("id") if isinstance(payload, dict) else None
-    return str(candidate) if isinstance(candidate, (str, int)) and not isinstance(
-        candidate, bool) else default_id
 
 
 def check_text(text: str, max_chars: int = MAX_INSTRUCTION_CHARS) -> str:
@@ -152,6 +180,9 @@ def check_text(text: str, max_chars: int = MAX_INSTRUCTION_CHARS) -> str:
                   if unicodedata.category(ch) in ("Cc", "Cf", "Cs", "Co", "Cn")})
     if bad:
         raise InstructionError(f"instruction contains control characters ({', '.join(bad)})")
+    if "\ufffd" in stripped:  # what bytes or escapes that are not Unicode text were read as
+        raise InstructionError("instruction contains malformed text (U+FFFD stands for bytes "
+                               "or a \\u escape that are not Unicode text)")
     return stripped
 
 
@@ -229,7 +260,7 @@ class InstructionService:
         self.beam = beam
         self.max_chars = max_chars
         self.load_error = load_error
-        self._count = 0
+        self._ids = itertools.count(1)
         takes_beam = parser is not None and "beam" in inspect.signature(parser.parse).parameters
         self._parse_options = {"beam": beam} if takes_beam else {}
 
@@ -256,12 +287,18 @@ class InstructionService:
                    max_chars=max_chars)
 
     def next_id(self) -> str:
-        self._count += 1
-        return f"instr-{self._count}"
+        """The id of the next instruction that brings none ("instr-<n>"; thread-safe)."""
+        return f"instr-{next(self._ids)}"
 
-    def answer(self, raw: str) -> dict:
-        """One result for one raw instruction: a parse or an error, always with its id."""
-        default_id = self.next_id()
+    def refuse(self, raw: str, default_id: str, message: str) -> dict:
+        """The error result for an instruction not parsed at all (busy, internal error),
+        with the id it asked for when that can be read."""
+        return error_result(envelope_id(raw, default_id), raw, message)
+
+    def answer(self, raw: str, default_id: str | None = None) -> dict:
+        """One result for one raw instruction: a parse or an error, always with its id
+        (`default_id`, else the next "instr-<n>", when the instruction names none)."""
+        default_id = default_id or self.next_id()
         try:
             instruction = read_instruction(raw, default_id)
         except InstructionError as exc:

@@ -2,7 +2,9 @@
 
 Every instruction gets one /ltl/result with its id; a good parse is then followed by its postfix
 on /ltl/task. Bad input, an unknown environment or a model that will not load give error results,
-and the node keeps serving.
+and the node keeps serving. Parsing runs on a worker thread behind a bounded queue, so a burst
+never backs up in DDS: an instruction that finds `max_queued` others waiting is answered at once
+with a "busy" error.
 """
 from __future__ import annotations
 
@@ -17,11 +19,12 @@ from ltl_parser_node.interfaces import (DEFAULT_BEAM, INSTRUCTION_TOPIC, MAX_INS
                                         result_to_json)
 from ltl_parser_node.locations import models_dir
 from osm_map_server.locations import FolderNotFound
-from osm_map_server.ros_node import DISCOVERY_GRACE, parameter, run_node, wait_for_subscribers
+from osm_map_server.ros_node import (BURST_DEPTH, DISCOVERY_GRACE, BoundedWorker, guarded,
+                                     one_line, parameter, run_node, wait_for_subscribers)
 
 NODE_NAME = "parser"  # its name standalone and in bringup.py (--only, params-file section)
 MAX_BEAM = 100
-QUEUE_DEPTH = 10
+DEFAULT_MAX_QUEUED = BURST_DEPTH
 
 
 def load_service(environment: str, model_dir: str, beam: int,
@@ -60,26 +63,51 @@ class ParserNode(Node):
             "max_instruction_chars", MAX_INSTRUCTION_CHARS, parameter(
                 "Longest instruction accepted, in characters; longer ones get an error result",
                 ints=(1, MAX_INSTRUCTION_CHARS))).value
+        max_queued = self.declare_parameter("max_queued", DEFAULT_MAX_QUEUED, parameter(
+            "Instructions waiting to be parsed at most; one more is answered at once with a "
+            "'busy' error result", ints=(1, 100_000))).value
         self.service, directory = load_service(environment, model_dir, beam, max_chars)
         if self.service.load_error:
             self.get_logger().error(f"{self.service.load_error}; every instruction will get "
                                     "this error")
-        self.result_pub = self.create_publisher(String, RESULT_TOPIC, QUEUE_DEPTH)
-        self.task_pub = self.create_publisher(String, TASK_TOPIC, QUEUE_DEPTH)
-        self.create_subscription(String, INSTRUCTION_TOPIC, self.on_instruction, QUEUE_DEPTH)
+        self.result_pub = self.create_publisher(String, RESULT_TOPIC, BURST_DEPTH)
+        self.task_pub = self.create_publisher(String, TASK_TOPIC, BURST_DEPTH)
+        self.worker: BoundedWorker[tuple[str, str]] = BoundedWorker(
+            self, "parse", self._answer, self._internal_error, max_queued)
+        self.create_subscription(String, INSTRUCTION_TOPIC, guarded(
+            self, INSTRUCTION_TOPIC, self.on_instruction,
+            lambda msg, err: self._internal_error((msg.data, self.service.next_id()), err)),
+            BURST_DEPTH)
         self.discovered_by = time.monotonic() + DISCOVERY_GRACE
         self.get_logger().info(f"parser ready: environment {environment!r}, model {directory}, "
                                f"beam {beam}")
 
     def on_instruction(self, msg: String) -> None:
-        result = self.service.answer(msg.data)
+        """Queue the instruction with its default id, or answer "busy" when the queue is full."""
+        job = (msg.data, self.service.next_id())
+        if not self.worker.submit(job):
+            self._publish(self.service.refuse(
+                *job, f"busy: {self.worker.capacity} instructions are waiting to be parsed; "
+                "this one was not parsed, send it again later"))
+
+    def _answer(self, job: tuple[str, str]) -> None:
+        self._publish(self.service.answer(*job))
+
+    def _internal_error(self, job: tuple[str, str], err: Exception) -> None:
+        self._publish(self.service.refuse(*job, f"internal parser error: {one_line(err)}"))
+
+    def _publish(self, result: dict) -> None:
         wait_for_subscribers(self.task_pub, self.discovered_by)  # the planner, at start-up
         self.result_pub.publish(String(data=result_to_json(result)))
         if result["error"] is None:
             self.task_pub.publish(String(data=result["postfix"]))
             self.get_logger().info(f"{result['id']}: {result['postfix']}")
         else:
-            self.get_logger().warning(f"{result['id']}: {result['error']}")
+            self.get_logger().warning(f"{result['id']}: {result['error']:.300}")
+
+    def destroy_node(self) -> None:
+        self.worker.stop()
+        super().destroy_node()
 
 
 def main() -> None:

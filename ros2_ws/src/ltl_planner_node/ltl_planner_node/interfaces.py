@@ -35,10 +35,10 @@ from index len(cells) - 1 on are one lap, from its first cell back to it) and, j
 """
 from __future__ import annotations
 
-import json
 from typing import Any
 
 from osm_map_server.interfaces import check_keys
+from osm_map_server.safe_json import read_json, write_json
 
 from . import ltl
 from .planner import Plan
@@ -102,16 +102,12 @@ def superseded(result: dict[str, Any]) -> dict[str, Any]:
 
 def result_to_json(result: dict[str, Any]) -> str:
     """Serialise a result after checking it, so that no malformed result is ever published."""
-    return json.dumps(check_result(result), ensure_ascii=False)
+    return write_json(check_result(result))
 
 
 def result_from_json(text: str | bytes) -> dict[str, Any]:
     """Read and check a /plan/result message; ValueError with a clear message on bad input."""
-    try:
-        payload = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise ValueError(f"/plan/result is not JSON: {err}") from None
-    return check_result(payload)
+    return check_result(read_json(text, RESULT_TOPIC))
 
 
 def check_result(payload: Any) -> dict[str, Any]:
@@ -139,21 +135,14 @@ def check_result(payload: Any) -> dict[str, Any]:
 
 def parsed_task(text: str | bytes) -> tuple[str, str | None]:
     """(instruction id, postfix or None for a parse error) of a /ltl/result message."""
-    try:
-        payload = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise ValueError(f"/ltl/result is not JSON: {err}") from None
-    check_keys(payload, PARSE_RESULT_KEYS, "/ltl/result")
+    payload = check_keys(read_json(text, PARSE_RESULT_TOPIC), PARSE_RESULT_KEYS, "/ltl/result")
     return payload["id"], payload["postfix"]
 
 
 def ended_mission(text: str | bytes) -> str | None:
     """The plan id of a /mission/status that reports its mission ended, else None."""
-    try:
-        payload = json.loads(text)
-    except json.JSONDecodeError as err:
-        raise ValueError(f"/mission/status is not JSON: {err}") from None
-    check_keys(payload, MISSION_STATUS_KEYS, "/mission/status")
+    payload = check_keys(read_json(text, MISSION_STATUS_TOPIC), MISSION_STATUS_KEYS,
+                         "/mission/status")
     return payload["id"] if payload["state"] in MISSION_ENDED else None
 
 

@@ -17,10 +17,15 @@ last one published, until /mission/status reports its mission ended): the old pl
 published again with superseded=true, just before the new one. A task with
 no plan (malformed, unknown landmark, unsatisfiable) gets an error result and leaves the plan
 being flown alone.
+
+Searches run on a worker thread behind a bounded queue, so the executor keeps taking tasks and
+ids off DDS however long a search takes; a task that finds `max_queued` tasks waiting is
+answered at once with a "busy" error result.
 """
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections import deque
 from dataclasses import dataclass
@@ -34,7 +39,8 @@ from std_msgs.msg import String
 
 from osm_map_server.environment import Environment, MapError
 from osm_map_server.interfaces import GRAPH_TOPIC, LATCHED_QOS, MAP_FRAME, environment_from_json
-from osm_map_server.ros_node import DISCOVERY_GRACE, parameter, run_node, wait_for_subscribers
+from osm_map_server.ros_node import (BURST_DEPTH, DISCOVERY_GRACE, BoundedWorker, guarded,
+                                     one_line, parameter, run_node, wait_for_subscribers)
 
 from . import ltl
 from .interfaces import (FIX_TOPIC, MISSION_STATUS_TOPIC, PARSE_RESULT_TOPIC, PATH_TOPIC,
@@ -44,9 +50,9 @@ from .planner import (DEFAULT_CYCLE_WEIGHT, DEFAULT_DEADLINE_S, DEFAULT_MAX_EXPA
                       PlanningError, as_formula, check_size, plan, prepare)
 
 NODE_NAME = "planner"  # its name standalone and in bringup.py (--only, params-file section)
-QUEUE_DEPTH = 10
 TICK_S = 0.05
 PARSE_RESULT_MEMORY_S = 5.0  # a parser result whose task never came (lost) is then forgotten
+MAX_TASK_CHARS = 20_000  # far beyond the largest plannable formula of the longest landmark names
 
 
 @dataclass
@@ -89,27 +95,36 @@ class Planner(Node):
         self.declare_parameter("cycle_weight", DEFAULT_CYCLE_WEIGHT, parameter(
             "a lasso's cost is prefix + cycle_weight x one lap (metres): how much a short patrol "
             "lap counts against a short way to it", floats=(0.0, 1e6)))
+        self.declare_parameter("max_queued", BURST_DEPTH, parameter(
+            "tasks waiting (for their id, the map or a search) at most; one more is answered "
+            "at once with a 'busy' error result", ints=(1, 100_000)))
         self.map_timeout = float(self.get_parameter("map_timeout").value)
         self.id_wait = float(self.get_parameter("id_wait").value)
         self.max_expansions = int(self.get_parameter("max_expansions").value)
         self.deadline = float(self.get_parameter("deadline").value)
         self.cycle_weight = float(self.get_parameter("cycle_weight").value)
+        self.max_queued = int(self.get_parameter("max_queued").value)
 
         self.env: Environment | None = None
         self.fix: tuple[float, float] | None = None
         self.tasks: deque[_Task] = deque()
         self.parsed: deque[tuple[str, str, float]] = deque()  # (postfix, id, received)
         self.flying: dict | None = None  # result of the last published plan
+        self.flying_lock = threading.Lock()  # the worker publishes plans, the executor ends them
         self.own_ids = 0
 
-        self.result_pub = self.create_publisher(String, RESULT_TOPIC, QUEUE_DEPTH)
-        self.path_pub = self.create_publisher(Path, PATH_TOPIC, QUEUE_DEPTH)
-        self.create_subscription(String, TASK_TOPIC, self._on_task, QUEUE_DEPTH)
-        self.create_subscription(String, PARSE_RESULT_TOPIC, self._on_parse_result, QUEUE_DEPTH)
-        self.create_subscription(String, GRAPH_TOPIC, self._on_map, LATCHED_QOS)
-        self.create_subscription(NavSatFix, FIX_TOPIC, self._on_fix, qos_profile_sensor_data)
-        self.create_subscription(String, MISSION_STATUS_TOPIC, self._on_mission, QUEUE_DEPTH)
-        self.create_timer(TICK_S, self._work)
+        self.result_pub = self.create_publisher(String, RESULT_TOPIC, BURST_DEPTH)
+        self.path_pub = self.create_publisher(Path, PATH_TOPIC, 10)
+        self.worker: BoundedWorker[_Task] = BoundedWorker(
+            self, "plan", self._answer, self._internal_error, self.max_queued)
+        for msg_type, topic, callback, qos in (
+                (String, TASK_TOPIC, self._on_task, BURST_DEPTH),
+                (String, PARSE_RESULT_TOPIC, self._on_parse_result, BURST_DEPTH),
+                (String, GRAPH_TOPIC, self._on_map, LATCHED_QOS),
+                (NavSatFix, FIX_TOPIC, self._on_fix, qos_profile_sensor_data),
+                (String, MISSION_STATUS_TOPIC, self._on_mission, BURST_DEPTH)):
+            self.create_subscription(msg_type, topic, guarded(self, topic, callback), qos)
+        self.create_timer(TICK_S, guarded(self, "task queue", self._work))
         self.discovered_by = time.monotonic() + DISCOVERY_GRACE
         self.get_logger().info(f"planning tasks from {TASK_TOPIC} on {GRAPH_TOPIC}; results on "
                                f"{RESULT_TOPIC}, paths on {PATH_TOPIC}")
@@ -119,7 +134,13 @@ class Planner(Node):
         return self.get_clock().now().nanoseconds * 1e-9
 
     def _on_task(self, msg: String) -> None:
-        self.tasks.append(_Task(msg.data.strip(), self._now()))
+        task = _Task(msg.data.strip(), self._now())
+        if len(self.tasks) >= self.max_queued:
+            self._assign_id(task, math.inf)  # its parser result, if in, else its own id
+            self._refuse(task, f"busy: {len(self.tasks)} tasks are waiting; this one was not "
+                         "planned, send it again later")
+            return
+        self.tasks.append(task)
         self._work()
 
     def _on_parse_result(self, msg: String) -> None:
@@ -161,8 +182,9 @@ class Planner(Node):
         except ValueError as err:
             self.get_logger().warning(f"ignoring a bad {MISSION_STATUS_TOPIC}: {err}")
             return
-        if self.flying is not None and ended == self.flying["id"]:
-            self.flying = None
+        with self.flying_lock:
+            if self.flying is not None and ended == self.flying["id"]:
+                self.flying = None
 
     # ------------------------------------------------------------------ work
     def _work(self) -> None:
@@ -177,7 +199,9 @@ class Planner(Node):
             if self.env is None and now - task.received < self.map_timeout:
                 return
             self.tasks.popleft()
-            self._answer(task)
+            if not self.worker.submit(task):
+                self._refuse(task, f"busy: {self.worker.capacity} tasks are waiting to be "
+                             "planned; this one was not planned, send it again later")
 
     def _assign_id(self, task: _Task, now: float) -> bool:
         match = next((entry for entry in self.parsed if entry[0] == task.postfix), None)
@@ -185,54 +209,73 @@ class Planner(Node):
             self.parsed.remove(match)
             task.id = match[1]
         elif now - task.received >= self.id_wait:
-            self.own_ids += 1
-            task.id = f"task-{self.own_ids}"
+            task.id = self._own_id()
         return task.id is not None
 
+    def _own_id(self) -> str:
+        self.own_ids += 1
+        return f"task-{self.own_ids}"
+
     def _answer(self, task: _Task) -> None:
-        stamp = self.get_clock().now().to_msg()
-        stamp_pair = (stamp.sec, stamp.nanosec)
-        if self.env is None:
-            self._publish(error_result(task.id, task.postfix, f"no map on {GRAPH_TOPIC} within "
-                                       f"map_timeout={self.map_timeout:g} s", stamp_pair))
+        """Plan one task and publish its result (on the worker thread)."""
+        env = self.env  # one map for the whole task, even if a new one comes meanwhile
+        if env is None:
+            self._refuse(task, f"no map on {GRAPH_TOPIC} within map_timeout="
+                         f"{self.map_timeout:g} s")
             return
-        start = self.env.cell_at(*self.fix) if self.fix else self.env.home_cell
+        if len(task.postfix) > MAX_TASK_CHARS:
+            self._refuse(task, f"task too long: {len(task.postfix):,} characters (at most "
+                         f"{MAX_TASK_CHARS:,})")
+            return
+        stamp = self.get_clock().now().to_msg()
+        start = env.cell_at(*self.fix) if self.fix else env.home_cell
         try:
-            found = plan(self.env.graph, task.postfix, start, max_expansions=self.max_expansions,
+            found = plan(env.graph, task.postfix, start, max_expansions=self.max_expansions,
                          deadline=self.deadline, cycle_weight=self.cycle_weight)
         except PlanningError as err:
             formula = _checked(task.postfix)
             self._publish(error_result(
-                task.id, task.postfix, str(err), stamp_pair, start=start,
+                task.id, task.postfix, str(err), (stamp.sec, stamp.nanosec), start=start,
                 infix=None if formula is None else ltl.to_infix(formula),
                 semantics=None if formula is None else ltl.semantics(formula)))
             return
-        except Exception as err:  # noqa: BLE001 - a planner bug must not take the node down
-            self.get_logger().error(f"{task.id}: planner failed on {task.postfix!r}: {err!r}")
-            self._publish(error_result(task.id, task.postfix, f"internal planner error: {err!r}",
-                                       stamp_pair, start=start))
-            return
-        self._publish_plan(task, found, start, stamp)
+        self._publish_plan(env, task, found, start, stamp)
 
-    def _publish_plan(self, task: _Task, found: Plan, start: int, stamp) -> None:
+    def _publish_plan(self, env: Environment, task: _Task, found: Plan, start: int,
+                      stamp) -> None:
         wait_for_subscribers(self.path_pub, self.discovered_by)  # the bridge, at start-up
-        if self.flying is not None:
-            self.result_pub.publish(String(data=result_to_json(superseded(self.flying))))
-            self.get_logger().info(f"{self.flying['id']}: superseded by {task.id}")
         result = plan_result(task.id, task.postfix, found, start, (stamp.sec, stamp.nanosec))
+        with self.flying_lock:
+            replaced, self.flying = self.flying, result
+        if replaced is not None:
+            self.result_pub.publish(String(data=result_to_json(superseded(replaced))))
+            self.get_logger().info(f"{replaced['id']}: superseded by {task.id}")
         self._publish(result)
-        self.path_pub.publish(path_message(self.env, path_cells(result), stamp))
-        self.flying = result
+        self.path_pub.publish(path_message(env, path_cells(result), stamp))
+
+    def _refuse(self, task: _Task, message: str) -> None:
+        """An error result for a task that gets no search (busy, no map, too long)."""
+        stamp = self.get_clock().now().to_msg()
+        self._publish(error_result(task.id, task.postfix[:MAX_TASK_CHARS], message,
+                                   (stamp.sec, stamp.nanosec)))
+
+    def _internal_error(self, task: _Task, err: Exception) -> None:
+        self._refuse(task, f"internal planner error: {one_line(err)}")
 
     def _publish(self, result: dict) -> None:
         self.result_pub.publish(String(data=result_to_json(result)))
         if result["error"]:
-            self.get_logger().warning(f"{result['id']}: {result['error']}")
+            self.get_logger().warning(f"{result['id']}: {result['error']:.300}")
         else:
             lap = (f", then laps of {' -> '.join(result['cycle_landmarks']) or 'its cycle'} "
                    f"({result['cycle_cost']:.0f} m each)" if result["cycle"] else "")
             self.get_logger().info(f"{result['id']}: {' -> '.join(result['landmarks'])} "
                                    f"({result['cost']:.0f} m, {len(result['cells'])} cells){lap}")
+
+
+    def destroy_node(self) -> None:
+        self.worker.stop()
+        super().destroy_node()
 
 
 def _checked(postfix: str) -> ltl.Formula | None:

@@ -15,16 +15,15 @@ from pathlib import Path
 
 import networkx as nx
 
-from osm_map_server.environment import Environment, MapError, load_environment
+from osm_map_server.environment import Environment, MapError, load_environment, parse_center
 from osm_map_server.trajectories import landmark_route, simulate
 
 
-def _center(text: str) -> tuple[float, float]:
+def _center(text: str) -> tuple[float, float] | None:
     try:
-        lat, lon = (float(v) for v in text.split(","))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected LAT,LON in degrees, got {text!r}") from None
-    return lat, lon
+        return parse_center(text)
+    except MapError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
 
 
 def _environment_arguments(parser: argparse.ArgumentParser) -> None:

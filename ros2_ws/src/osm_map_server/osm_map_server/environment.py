@@ -5,7 +5,6 @@ an OSM file, or a landmark list (the paper's landmarks.json).
 """
 from __future__ import annotations
 
-import json
 import math
 import os
 from dataclasses import dataclass, field, replace
@@ -24,6 +23,7 @@ from osm_map_server.geodesy import LocalFrame
 from osm_map_server.locations import FolderNotFound, find_folder, source_root
 from osm_map_server.osm import OsmReadError, pick_landmarks, read_osm
 from osm_map_server.propositions import proposition
+from osm_map_server.safe_json import PayloadError, read_json
 from osm_map_server.voronoi import (build_cell_graph, cell_size_to_count, circle_region,
                                     square_region)
 
@@ -36,6 +36,13 @@ DEFAULTS: dict[str, Any] = {"center": None, "radius": None, "shape": "square", "
                             "max_landmarks": 16, "min_separation": 30.0}
 RADIUS_RANGE = (10.0, 20_000.0)
 MAX_SEEDS = 200_000
+MAX_LANDMARKS = 1000
+MAX_CELLS = MAX_SEEDS + MAX_LANDMARKS
+"""The most cells a map may have: beyond it memory, not the map, decides (a cell's polygon,
+edges and JSON take about a kilobyte)."""
+MAX_EXTENT_M = 2 * RADIUS_RANGE[1]
+"""Widest region, metres east-west or north-south: what the largest radius spans."""
+MAX_LANDMARK_FILE_CHARS = 20_000_000
 
 
 class MapError(EnvironmentError):
@@ -174,6 +181,11 @@ def load_environment(spec: str, **overrides: Any) -> Environment:
     """Build the environment named by `spec`: a registry name, an OSM file (give center=(lat,
     lon) and radius=metres) or a landmarks.json path. Overrides: the keys of DEFAULTS, and
     `registry` (extra registry file(s)). None values are ignored. Raises MapError."""
+    return _load(spec, overrides, within=())
+
+
+def _load(spec: str, overrides: dict[str, Any], within: tuple[Path, ...]) -> Environment:
+    """load_environment, inside the landmark lists `within` whose "env" led here."""
     extra = overrides.pop("registry", None)
     unknown = set(overrides) - set(DEFAULTS)
     if unknown:
@@ -192,9 +204,12 @@ def load_environment(spec: str, **overrides: Any) -> Environment:
         name, params = path.name.split(".")[0], {**DEFAULTS, "source": str(path), **given}
     if not path.is_file():
         raise MapError(f"environment file {path} does not exist")
+    if path.resolve() in within:
+        raise MapError(f"{within[-1]}: its \"env\" {spec!r} leads back to {path}; a landmark "
+                       "list's \"env\" must name another environment")
     _validate(params)
     if path.name.endswith(".json"):
-        return _landmark_list_environment(name, path, params)
+        return _landmark_list_environment(name, path, params, within + (path.resolve(),))
     if path.name.endswith(OSM_SUFFIXES):
         return _osm_environment(name, path, params)
     raise MapError(f"{path}: not an OSM file ({', '.join(OSM_SUFFIXES)}) or a landmarks .json")
@@ -209,24 +224,47 @@ def _validate(params: dict[str, Any]) -> None:
     if center is not None:
         try:
             lat, lon = (float(c) for c in center)
-        except (TypeError, ValueError):
-            fail(f"center must be (lat, lon), got {center!r}")
-        if not (-90 <= lat <= 90 and -180 <= lon <= 180):
-            fail(f"center {center!r} is not a latitude/longitude")
+        except (TypeError, ValueError, OverflowError):
+            fail(f"center must be (lat, lon), got {center!r:.80}")
+        if not is_latlon(lat, lon):
+            fail(f"center {center!r:.80} is not a latitude/longitude")
         params["center"] = (lat, lon)
     for key, low, high in (("radius", *RADIUS_RANGE), ("padding", 0, 10_000),
                            ("cell_size", 1, 10_000), ("min_separation", 0, 10_000)):
         value = params[key]
-        if value is not None and not (isinstance(value, (int, float)) and low <= value <= high
+        if value is not None and not (_is_number(value) and low <= value <= high
                                       and math.isfinite(value)):
-            fail(f"{key} must be between {low:g} and {high:g} metres, got {value!r}")
+            fail(f"{key} must be between {low:g} and {high:g} metres, got {value!r:.80}")
     for key, low, high in (("n_seeds", 0, MAX_SEEDS), ("seed", 0, 2**32 - 1),
-                           ("max_landmarks", 2, 1000)):
+                           ("max_landmarks", 2, MAX_LANDMARKS)):
         value = params[key]
-        if value is not None and not (isinstance(value, int) and low <= value <= high):
-            fail(f"{key} must be an integer in {low}..{high}, got {value!r}")
+        if value is not None and not (isinstance(value, int) and not isinstance(value, bool)
+                                      and low <= value <= high):
+            fail(f"{key} must be an integer in {low}..{high}, got {value!r:.80}")
     if params["shape"] not in ("square", "circle"):
         fail(f"shape must be 'square' or 'circle', got {params['shape']!r}")
+
+
+def is_latlon(lat: float, lon: float) -> bool:
+    """A finite latitude in -90..90 and longitude in -180..180 (NaN is neither)."""
+    return -90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0
+
+
+def parse_center(text: str) -> tuple[float, float] | None:
+    """'LAT,LON' in degrees to a pair; '' to None (the environment's own centre)."""
+    if not text.strip():
+        return None
+    try:
+        lat, lon = (float(part) for part in text.split(","))
+    except ValueError:
+        raise MapError(f"center must be 'LAT,LON' in degrees, got {text!r:.80}") from None
+    if not is_latlon(lat, lon):
+        raise MapError(f"center {text!r:.80} is not a latitude,longitude in degrees")
+    return lat, lon
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
 def _region(params: dict[str, Any]) -> shapely.Polygon:
@@ -236,8 +274,8 @@ def _region(params: dict[str, Any]) -> shapely.Polygon:
 
 def _osm_environment(name: str, path: Path, params: dict[str, Any]) -> Environment:
     if params["center"] is None or params["radius"] is None:
-        raise MapError(f"OSM file {path} needs a centre and a radius (center=(lat, lon), "
-                       "radius=metres)")
+        raise MapError(f"OSM file {path} needs a centre and a radius (center=(lat, lon) and "
+                       "radius=metres; on the command line --center LAT,LON --radius METRES)")
     frame = LocalFrame(*params["center"])
     region = _region(params)
     minx, miny, maxx, maxy = region.buffer(50).bounds
@@ -253,34 +291,42 @@ def _osm_environment(name: str, path: Path, params: dict[str, Any]) -> Environme
     return _build(name, params["center"], places, region, params, source=str(path))
 
 
-def _read_landmark_list(path: Path) -> tuple[str | None, list[_Place]]:
-    """The paper's landmarks.json: {"city", "landmarks": [{"id", "name", "lat", "lon"}]}."""
+def _read_landmark_list(path: Path) -> tuple[dict, list[_Place]]:
+    """The paper's landmarks.json: {"city", "env", "landmarks": [{"id", "name", "lat",
+    "lon"}]}: the whole object and its places, each with a real latitude and longitude."""
     try:
-        data = json.loads(path.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        data = read_json(path.read_bytes(), str(path), max_chars=MAX_LANDMARK_FILE_CHARS)
+    except (OSError, PayloadError) as err:
         raise MapError(f"cannot read landmark list {path}: {err}") from None
     items = data.get("landmarks") if isinstance(data, dict) else None
     if not isinstance(items, list):
         raise MapError(f"{path}: expected an object with a 'landmarks' list")
+    if len(items) > MAX_CELLS:
+        raise MapError(f"{path}: {len(items):,} landmarks; a map holds at most {MAX_CELLS:,} "
+                       "cells")
     places = []
     for i, item in enumerate(items):
         ok = (isinstance(item, dict) and isinstance(item.get("name"), str)
-              and all(isinstance(item.get(k), (int, float)) for k in ("lat", "lon"))
+              and all(_is_number(item.get(k)) for k in ("lat", "lon"))
               and isinstance(item.get("id", i), int))
         if not ok:
             raise MapError(f"{path}: landmark {i} needs 'name' (text), 'lat', 'lon' (numbers) "
-                           f"and an integer 'id', got {item!r}")
+                           f"and an integer 'id', got {item!r:.120}")
+        lat, lon = float(item["lat"]), float(item["lon"])
+        if not is_latlon(lat, lon):
+            raise MapError(f"{path}: landmark {i} ({item['name']!r:.60}) is at lat {lat:g}, "
+                           f"lon {lon:g}: not a latitude in -90..90 and longitude in -180..180")
         aliases = tuple(a for a in item.get("aliases", ()) if isinstance(a, str))
-        places.append(_Place(item["name"], aliases, float(item["lat"]), float(item["lon"]),
-                             int(item.get("id", i))))
-    return data.get("city"), places
+        places.append(_Place(item["name"], aliases, lat, lon, int(item.get("id", i))))
+    return data, places
 
 
-def _landmark_list_environment(name: str, path: Path, params: dict[str, Any]) -> Environment:
-    city, places = _read_landmark_list(path)
-    named = json.loads(path.read_text()).get("env")
+def _landmark_list_environment(name: str, path: Path, params: dict[str, Any],
+                               within: tuple[Path, ...]) -> Environment:
+    data, places = _read_landmark_list(path)
+    named, city = data.get("env"), data.get("city")
     if isinstance(named, str):
-        return _listed_in(load_environment(named), places, path)
+        return _listed_in(_load(named, {}, within), places, path)
     if name == "landmarks" and city:
         name = str(city)
     if len(places) < 2:
@@ -293,9 +339,15 @@ def _landmark_list_environment(name: str, path: Path, params: dict[str, Any]) ->
         places = [p for p in places
                   if region.contains(shapely.Point(frame.to_enu(p.lat, p.lon)[:2]))]
     else:
-        enu = np.array([frame.to_enu(p.lat, p.lon)[:2] for p in places])
+        enu = frame.to_enu_many(np.array(lats), np.array(lons))
         pad = float(params["padding"])
-        region = shapely.box(*(enu.min(axis=0) - pad), *(enu.max(axis=0) + pad))
+        low, high = enu.min(axis=0) - pad, enu.max(axis=0) + pad
+        if ((high - low) > MAX_EXTENT_M).any():
+            raise MapError(f"{path}: the landmarks span {(high - low)[0] / 1000:,.0f} km east-west "
+                           f"and {(high - low)[1] / 1000:,.0f} km north-south; a map spans at "
+                           f"most {MAX_EXTENT_M / 1000:g} km (give a center and a radius to "
+                           "take part of it)")
+        region = shapely.box(*low, *high)
     return _build(name, center, places, region, params, source=None)
 
 
@@ -328,6 +380,11 @@ def _build(name: str, center: tuple[float, float], places: list[_Place],
     n_seeds = params["n_seeds"]
     if n_seeds is None:
         n_seeds = cell_size_to_count(region, float(params["cell_size"]), len(places))
+    if n_seeds + len(places) > MAX_CELLS:
+        raise MapError(f"environment {name!r}: {n_seeds:,} seed points and {len(places)} "
+                       f"landmarks over {region.area / 1e6:,.1f} km² make "
+                       f"{n_seeds + len(places):,} cells; at most {MAX_CELLS:,} (give a larger "
+                       "cell_size, fewer n_seeds or a smaller radius)")
     try:
         graph = build_cell_graph(region, anchors, n_seeds, params["seed"])
     except ValueError as err:

@@ -22,14 +22,15 @@ spheres and text labels.
 """
 from __future__ import annotations
 
-import json
 import math
 from typing import Any
 
 import networkx as nx
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from osm_map_server.environment import Environment, Landmark, MapError
+from osm_map_server.environment import (MAX_CELLS, Environment, Landmark, MapError,
+                                        is_latlon)
+from osm_map_server.safe_json import PayloadError, read_json, write_json
 
 GRAPH_TOPIC = "/map/graph"
 MARKERS_TOPIC = "/map/markers"
@@ -47,10 +48,8 @@ LANDMARK_KEYS = {"name": str, "proposition": str, "lat": float, "lon": float, "c
                  "aliases": list, "source_id": (int, type(None))}
 CELL_KEYS = {"id": int, "enu": list, "latlon": list, "props": list, "landmark": (str, type(None)),
              "polygon": list}
-
-
-class PayloadError(ValueError):
-    """A JSON payload lacks a key or has a value of the wrong type."""
+MAX_GRAPH_CHARS = 512 * MAX_CELLS
+"""Largest /map/graph accepted: a cell takes about 300 characters (polygon included)."""
 
 
 def _type_names(expected: type | tuple[type, ...]) -> str:
@@ -105,7 +104,7 @@ def environment_to_json(env: Environment) -> str:
         "cells": cells,
         "edges": [[a, b, d["length"]] for a, b, d in sorted(g.edges(data=True))],
     }
-    return json.dumps(payload, ensure_ascii=False, separators=(",", ":"))
+    return write_json(payload)
 
 
 def _pair(value: Any, what: str) -> tuple[float, float]:
@@ -119,9 +118,7 @@ def environment_from_json(text: str | bytes) -> Environment:
     """Rebuild an Environment from `/map/graph` JSON, checking keys, types and references.
     Raises MapError with the first problem found."""
     try:
-        return _environment_from_payload(json.loads(text))
-    except json.JSONDecodeError as err:
-        raise MapError(f"/map/graph payload is not JSON: {err}") from None
+        return _environment_from_payload(read_json(text, GRAPH_TOPIC, max_chars=MAX_GRAPH_CHARS))
     except PayloadError as err:
         raise MapError(str(err)) from None
 
@@ -131,6 +128,11 @@ def _environment_from_payload(payload: Any) -> Environment:
     if payload["schema"] != SCHEMA:
         raise PayloadError(f"map graph: schema {payload['schema']!r}, expected {SCHEMA!r}")
     origin = check_keys(payload["origin"], ORIGIN_KEYS, "map graph origin")
+    if not is_latlon(origin["lat"], origin["lon"]):
+        raise PayloadError(f"map graph: origin {origin['lat']}, {origin['lon']} is not a "
+                           "latitude/longitude")
+    if len(payload["cells"]) > MAX_CELLS:
+        raise PayloadError(f"map graph: {len(payload['cells']):,} cells, at most {MAX_CELLS:,}")
     graph = nx.Graph()
     for i, cell in enumerate(payload["cells"]):
         check_keys(cell, CELL_KEYS, f"map graph cell {i}")
@@ -145,9 +147,9 @@ def _environment_from_payload(payload: Any) -> Environment:
     for edge in payload["edges"]:
         if not (isinstance(edge, list) and len(edge) == 3 and all(
                 _is_instance(v, int) and 0 <= v < n for v in edge[:2])
-                and _is_instance(edge[2], float)):
+                and _is_instance(edge[2], float) and edge[2] >= 0):
             raise PayloadError(f"map graph: edge must be [cell, cell, length] with cells in "
-                               f"0..{n - 1}, got {edge!r:.60}")
+                               f"0..{n - 1} and a length in metres, got {edge!r:.60}")
         graph.add_edge(edge[0], edge[1], length=float(edge[2]))
     landmarks = []
     for i, item in enumerate(payload["landmarks"]):

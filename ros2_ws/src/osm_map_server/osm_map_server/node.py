@@ -12,7 +12,7 @@ from std_msgs.msg import ColorRGBA, String
 from visualization_msgs.msg import Marker, MarkerArray
 
 from osm_map_server.environment import (MAX_SEEDS, RADIUS_RANGE, Environment, MapError,
-                                        load_environment)
+                                        load_environment, parse_center)
 from osm_map_server.interfaces import (GRAPH_TOPIC, LATCHED_QOS, MAP_FRAME, MARKERS_TOPIC,
                                        environment_to_json)
 from osm_map_server.ros_node import parameter, run_node
@@ -21,17 +21,6 @@ NODE_NAME = "map_server"  # its name standalone and in bringup.py (--only, param
 LANDMARK_COLOUR = ColorRGBA(r=0.85, g=0.15, b=0.1, a=1.0)
 BORDER_COLOUR = ColorRGBA(r=0.3, g=0.3, b=0.35, a=0.8)
 LABEL_COLOUR = ColorRGBA(r=1.0, g=1.0, b=1.0, a=1.0)
-
-
-def parse_center(text: str) -> tuple[float, float] | None:
-    """'LAT,LON' to a pair; '' to None (the environment's own centre)."""
-    if not text.strip():
-        return None
-    try:
-        lat, lon = (float(part) for part in text.split(","))
-    except ValueError:
-        raise MapError(f"center must be 'LAT,LON' in degrees, got {text!r}") from None
-    return lat, lon
 
 
 def environment_markers(env: Environment, stamp) -> MarkerArray:
