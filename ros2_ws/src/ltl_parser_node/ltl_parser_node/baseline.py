@@ -29,8 +29,7 @@ from pathlib import Path
 from typing import Sequence
 
 import torch
-from safetensors import SafetensorError
-from safetensors.torch import load_file, save_file
+from safetensors.torch import save_file
 from torch import nn
 
 from ltl_parser_node.data import (DEV_FRACTION, DEV_SEED, CityData, Example, load_city,
@@ -38,10 +37,14 @@ from ltl_parser_node.data import (DEV_FRACTION, DEV_SEED, CityData, Example, loa
 from ltl_parser_node.evaluate import EvaluationError, city_environment, evaluate
 from ltl_parser_node.model import Candidate
 from ltl_parser_node.text import LandmarkMatcher
+from ltl_parser_node.weights import checked_sizes, load_network, read_model_json
 from ltl_parser_node.text import words as text_words
 from ltl_planner_node.ltl import proposition
 
 KIND = "baseline"
+BASELINE_LIMITS: dict[str, tuple[type, float, float]] = {"hidden": (int, 1, 4096),
+                                                         "ngram_order": (int, 1, 8)}
+"""The sizes a saved baseline's config.json must hold, checked before anything is built."""
 UNK = "<unk>"
 DEFAULT_NBEST = 5
 _WORD = re.compile(r"[a-z0-9]+(?:'[a-z]+)?")
@@ -140,13 +143,24 @@ class BaselineParser:
         """Load a saved baseline (safetensors weights, JSON config and vocabulary)."""
         model_dir = Path(model_dir)
         try:
-            config = json.loads((model_dir / "config.json").read_text())
-            if config.get("kind") != KIND:
-                raise ValueError(f"config.json has kind {config.get('kind')!r}, not {KIND!r}")
-            vocabulary = json.loads((model_dir / "vocab.json").read_text())
-            model = GoalMLP(len(vocabulary), config["hidden"], len(config["landmarks"]))
-            model.load_state_dict(load_file(str(model_dir / "model.safetensors")))
-        except (OSError, ValueError, KeyError, RuntimeError, SafetensorError) as exc:
+            config = read_model_json(model_dir / "config.json")
+            kind = config.get("kind") if isinstance(config, dict) else None
+            if kind != KIND:
+                raise ValueError(f"config.json has kind {kind!r}, not {KIND!r}")
+            checked_sizes({k: config.get(k) for k in BASELINE_LIMITS}, BASELINE_LIMITS,
+                          str(model_dir / "config.json"))
+            vocabulary = read_model_json(model_dir / "vocab.json")
+            landmarks = config.get("landmarks")
+            if not (isinstance(vocabulary, list) and all(isinstance(v, str) for v in vocabulary)
+                    and isinstance(landmarks, list) and all(
+                        isinstance(lm, dict) and isinstance(lm.get("proposition"), str)
+                        for lm in landmarks)):
+                raise ValueError("vocab.json must be a list of n-grams and config.json's "
+                                 "landmarks a list of {proposition, ...}")
+            model = load_network(lambda: GoalMLP(len(vocabulary), config["hidden"],
+                                                 len(landmarks)),
+                                 model_dir / "model.safetensors")
+        except (ValueError, KeyError) as exc:
             raise ValueError(f"cannot load the baseline from {model_dir}: {exc}") from exc
         return cls(model, Featurizer(vocabulary, config["ngram_order"]), config["landmarks"],
                    config)

@@ -44,6 +44,7 @@ from ltl_parser_node import locations
 from ltl_parser_node.data import CityData, Example, load_city, split_by_trajectory
 from ltl_parser_node.metrics import RowScore, score_row, summarize
 from ltl_parser_node.text import LandmarkMatcher, words
+from ltl_parser_node.weights import read_model_json
 
 
 SPLITS = ("all", "train", "dev")
@@ -69,9 +70,10 @@ def load_any_parser(model_dir: Path):
     """The parser saved in ``model_dir``, by config.json "kind" ("seq2seq" or "baseline")."""
     config_path = Path(model_dir) / "config.json"
     try:
-        kind = json.loads(config_path.read_text()).get("kind")
-    except (OSError, ValueError) as exc:
+        config = read_model_json(config_path)
+    except ValueError as exc:
         raise EvaluationError(f"no readable model config {config_path}: {exc}") from exc
+    kind = config.get("kind") if isinstance(config, dict) else None
     if kind == "seq2seq":
         from ltl_parser_node.model import SemanticParser
         return SemanticParser.load(Path(model_dir))

@@ -26,12 +26,13 @@ from typing import Iterable, Mapping, Sequence
 
 import numpy as np
 import torch
-from safetensors.torch import load_file, save_file
+from safetensors.torch import save_file
 from threadpoolctl import threadpool_limits
 from torch import nn
 
 from ltl_planner_node import ltl
 from ltl_parser_node.text import LANDMARK_TOKEN, EncodedText, LandmarkMatcher, encode_text
+from ltl_parser_node.weights import ModelFileError, checked_sizes, load_network, read_model_json
 
 PAD, UNK = "<pad>", "<unk>"
 EOS, BOS = "<eos>", "<s>"
@@ -65,6 +66,22 @@ class ModelConfig:
     max_depth: int = 12
     max_tokens: int = 24
     dropout: float = 0.1
+
+    @classmethod
+    def from_json(cls, values: dict, what: str) -> "ModelConfig":
+        """config.json's "model", every size checked against MODEL_LIMITS (ModelFileError)."""
+        if not isinstance(values, dict):
+            raise ModelFileError(f"{what}: \"model\" must be an object")
+        return cls(**checked_sizes({"remaining_dim": 0, **values}, MODEL_LIMITS, what))
+
+
+MODEL_LIMITS: dict[str, tuple[type, float, float]] = {
+    **{name: (int, 1, 4096) for name in ("word_dim", "encoder_state", "decoder_hidden",
+                                         "token_dim", "depth_dim")},
+    "remaining_dim": (int, 0, 4096), "history": (int, 1, 64), "max_remaining": (int, 0, 64),
+    "max_depth": (int, 1, 256), "max_tokens": (int, 1, 400), "dropout": (float, 0.0, 1.0)}
+"""What a saved ModelConfig may hold: (type, low, high). Beyond these a file is not a parser we
+made, and its sizes would only cost memory (max_tokens: the planner's largest formula)."""
 
 
 @dataclass
@@ -109,6 +126,16 @@ class Vocabulary:
 
     @classmethod
     def from_json(cls, payload: dict) -> "Vocabulary":
+        """The vocabulary of vocab.json, its types checked (ValueError)."""
+        def strings(value: object) -> bool:
+            return isinstance(value, list) and all(isinstance(v, str) for v in value)
+
+        if not (isinstance(payload, dict) and strings(payload.get("words"))
+                and isinstance(payload.get("landmarks"), dict)
+                and all(strings(v) for v in payload["landmarks"].values())
+                and strings(payload.get("operators", []))):
+            raise ValueError("vocab.json must hold \"words\" (a list of text), \"landmarks\" "
+                             "({proposition: [name, ...]}) and optionally \"operators\"")
         vocab = cls(list(payload["words"]), {p: list(v) for p, v in payload["landmarks"].items()},
                     tuple(payload.get("operators", OPERATOR_TOKENS)))
         if payload.get("outputs", vocab.outputs) != vocab.outputs:
@@ -446,26 +473,29 @@ class SemanticParser:
 
     @classmethod
     def load(cls, directory: Path) -> "SemanticParser":
-        """Load a saved parser (no code is executed: JSON and safetensors only)."""
+        """Load a saved parser (no code is executed: JSON and safetensors only), every size
+        and weight checked before use (ValueError naming the file and the problem)."""
         directory = Path(directory)
         try:
-            config = json.loads((directory / CONFIG_FILE).read_text())
-            vocab = Vocabulary.from_json(json.loads((directory / VOCAB_FILE).read_text()))
-            weights = load_file(str(directory / MODEL_FILE))
-        except (OSError, ValueError, KeyError) as exc:
+            config = read_model_json(directory / CONFIG_FILE)
+            if not isinstance(config, dict) or config.get("kind") != "seq2seq":
+                kind = config.get("kind") if isinstance(config, dict) else None
+                raise ModelFileError(f"{directory / CONFIG_FILE}: kind is {kind!r}, not "
+                                     "'seq2seq'")
+            model_config = ModelConfig.from_json(config.get("model", {}),
+                                                 str(directory / CONFIG_FILE))
+            vocab = Vocabulary.from_json(read_model_json(directory / VOCAB_FILE))
+            # Files saved before the remaining-count feature existed lack its (empty) table.
+            missing = {"remaining_embedding.weight": torch.zeros(model_config.max_remaining + 1,
+                                                                 0)}
+            network = load_network(
+                lambda: Seq2Seq(model_config, len(vocab.words), len(vocab.outputs),
+                                len(vocab.propositions)),
+                directory / MODEL_FILE, missing if model_config.remaining_dim == 0 else None)
+        except (ValueError, KeyError) as exc:
             raise ValueError(f"cannot load a seq2seq parser from {directory}: {exc}") from exc
-        if config.get("kind") != "seq2seq":
-            raise ValueError(f"{directory}/{CONFIG_FILE}: kind is {config.get('kind')!r}, "
-                             f"not 'seq2seq'")
-        model_config = ModelConfig(**{"remaining_dim": 0, **config.get("model", {})})
         info = {k: v for k, v in config.items() if k not in ("kind", "model")}
-        parser = cls(vocab, model_config, info=info)
-        if model_config.remaining_dim == 0:  # saved before the feature existed
-            weights.setdefault("remaining_embedding.weight",
-                               torch.zeros(model_config.max_remaining + 1, 0))
-        parser.network.load_state_dict(weights)
-        parser.network.eval()
-        return parser
+        return cls(vocab, model_config, network=network.eval(), info=info)
 
 
 def merge_equivalent(candidates: Sequence[Candidate]) -> list[Candidate]:
