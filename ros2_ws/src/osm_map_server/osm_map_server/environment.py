@@ -296,8 +296,10 @@ def _read_landmark_list(path: Path) -> tuple[dict, list[_Place]]:
     "lon"}]}: the whole object and its places, each with a real latitude and longitude."""
     try:
         data = read_json(path.read_bytes(), str(path), max_chars=MAX_LANDMARK_FILE_CHARS)
-    except (OSError, PayloadError) as err:
-        raise MapError(f"cannot read landmark list {path}: {err}") from None
+    except OSError as err:
+        raise MapError(f"cannot read landmark list {path}: {err.strerror or err}") from None
+    except PayloadError as err:  # its message starts with the path
+        raise MapError(f"cannot read landmark list: {err}") from None
     items = data.get("landmarks") if isinstance(data, dict) else None
     if not isinstance(items, list):
         raise MapError(f"{path}: expected an object with a 'landmarks' list")
