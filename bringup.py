@@ -331,7 +331,8 @@ class Supervisor:
         self.instruction_pub = self.node.create_publisher(String, "/instruction", BURST_DEPTH)
         subscriptions = [
             (String, "/map/graph", self._on_map, LATCHED_QOS),
-            (String, "/drone/status", self._reader(drone_status_from_json, self._on_vehicle), 10),
+            (String, "/drone/status", self._reader(drone_status_from_json, self._on_vehicle),
+             BURST_DEPTH),
             (NavSatFix, "/drone/fix", self._on_fix, 10),
             *((String, topic, self._reader(read, self.results[topic].append), BURST_DEPTH)
               for topic, read in readers.items())]

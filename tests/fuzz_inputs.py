@@ -92,7 +92,13 @@ def fuzzed_instruction(rng: random.Random, names: Sequence[str]) -> str:
 
 def fuzzed_task(rng: random.Random, propositions: Sequence[str]) -> str:
     """One /ltl/task message: a random token string over the map's propositions, unknown
-    ones, operators and junk (well formed or not), or text that is no formula at all."""
+    ones, operators and junk (well formed or not), or text that is no formula at all. Never a
+    NUL: a DDS string ends there, so the task would arrive cut short and differ from the
+    postfix of its /ltl/result (the parser never sends one)."""
+    return _fuzzed_task(rng, propositions).replace("\x00", "")
+
+
+def _fuzzed_task(rng: random.Random, propositions: Sequence[str]) -> str:
     tokens = [*propositions, "at_nowhere", "F", "G", "X", "U", "&", "|", "!", "true",
               "false", "(", "at_", "AT_X", "\u00e9", "F" * 40]
     kind = rng.randrange(4)

@@ -24,6 +24,7 @@ from drone_bridge.mission import mission_from_path
 from drone_bridge.vehicle import Vehicle
 from osm_map_server.environment import load_environment
 from osm_map_server.interfaces import check_keys, environment_to_json
+from osm_map_server.ros_node import BURST_DEPTH
 from ros_graph import LATCHED, shared_data, spin_until
 from test_mission_protocol import SITL, free_udp_port
 
@@ -44,13 +45,14 @@ class Graph:
         self.node, self.env = node, env
         self.map_pub = node.create_publisher(String, "/map/graph", LATCHED)
         self.path_pub = node.create_publisher(PathMsg, interfaces.PATH_TOPIC, 10)
-        self.result_pub = node.create_publisher(String, interfaces.PLAN_RESULT_TOPIC, 10)
+        self.result_pub = node.create_publisher(String, interfaces.PLAN_RESULT_TOPIC,
+                                                BURST_DEPTH)
         self.status: list[dict] = []
         self.drone: list[dict] = []
         self.fixes: list[NavSatFix] = []
         self.poses: list[PoseStamped] = []
         node.create_subscription(String, interfaces.MISSION_STATUS_TOPIC,
-                                 lambda m: self.status.append(json.loads(m.data)), 50)
+                                 lambda m: self.status.append(json.loads(m.data)), BURST_DEPTH)
         node.create_subscription(String, interfaces.DRONE_STATUS_TOPIC,
                                  lambda m: self.drone.append(json.loads(m.data)), 50)
         node.create_subscription(NavSatFix, interfaces.FIX_TOPIC, self.fixes.append, 50)

@@ -16,6 +16,7 @@ from ltl_parser_node.interfaces import (INSTRUCTION_TOPIC, RESULT_TOPIC, TASK_TO
 from ltl_parser_node.model import ModelConfig, SemanticParser, Vocabulary
 from ltl_planner_node import ltl
 from osm_map_server.environment import load_environment
+from osm_map_server.ros_node import BURST_DEPTH
 from ros_graph import spin_until
 
 PARSER = str(Path(sys.executable).parent / "parser")
@@ -50,10 +51,12 @@ class Client:
         self.node = node
         self.results: list[dict] = []
         self.tasks: list[str] = []
-        self.pub = node.create_publisher(String, INSTRUCTION_TOPIC, 10)
+        self.pub = node.create_publisher(String, INSTRUCTION_TOPIC, BURST_DEPTH)
         node.create_subscription(String, RESULT_TOPIC,
-                                 lambda m: self.results.append(result_from_json(m.data)), 10)
-        node.create_subscription(String, TASK_TOPIC, lambda m: self.tasks.append(m.data), 10)
+                                 lambda m: self.results.append(result_from_json(m.data)),
+                                 BURST_DEPTH)
+        node.create_subscription(String, TASK_TOPIC, lambda m: self.tasks.append(m.data),
+                                 BURST_DEPTH)
 
     def wait_for_parser(self, proc) -> None:
         spin_until(self.node, lambda: (self.pub.get_subscription_count() > 0

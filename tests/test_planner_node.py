@@ -19,6 +19,7 @@ from ltl_planner_node.interfaces import ended_mission, result_from_json
 from ltl_planner_node.planner import plan
 from osm_map_server.environment import load_environment
 from osm_map_server.interfaces import environment_to_json
+from osm_map_server.ros_node import BURST_DEPTH
 from ros_graph import LATCHED, spin_until
 
 PLANNER = str(Path(sys.executable).parent / "planner")
@@ -38,13 +39,14 @@ class Wire:
         self.node = node
         self.results: list[dict] = []
         self.paths: list[PathMsg] = []
-        self.task = node.create_publisher(String, "/ltl/task", 10)
-        self.parse = node.create_publisher(String, "/ltl/result", 10)
+        self.task = node.create_publisher(String, "/ltl/task", BURST_DEPTH)
+        self.parse = node.create_publisher(String, "/ltl/result", BURST_DEPTH)
         self.fix = node.create_publisher(NavSatFix, "/drone/fix", 10)
         self.graph = node.create_publisher(String, "/map/graph", LATCHED)
-        self.mission = node.create_publisher(String, "/mission/status", 10)
+        self.mission = node.create_publisher(String, "/mission/status", BURST_DEPTH)
         node.create_subscription(String, "/plan/result",
-                                 lambda m: self.results.append(result_from_json(m.data)), 10)
+                                 lambda m: self.results.append(result_from_json(m.data)),
+                                 BURST_DEPTH)
         node.create_subscription(PathMsg, "/plan/path", self.paths.append, 10)
 
     def send(self, postfix: str, instruction_id: str | None = None) -> None:

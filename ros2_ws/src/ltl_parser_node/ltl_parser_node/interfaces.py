@@ -292,8 +292,12 @@ class InstructionService:
 
     def refuse(self, raw: str, default_id: str, message: str) -> dict:
         """The error result for an instruction not parsed at all (busy, internal error),
-        with the id it asked for when that can be read."""
-        return error_result(envelope_id(raw, default_id), raw, message)
+        with the id and text it asked for when those can be read."""
+        try:
+            instruction = read_instruction(raw, default_id)
+        except InstructionError:
+            instruction = Instruction(envelope_id(raw, default_id), raw)
+        return error_result(instruction.id, instruction.text, message)
 
     def answer(self, raw: str, default_id: str | None = None) -> dict:
         """One result for one raw instruction: a parse or an error, always with its id
