@@ -82,8 +82,9 @@ def fuzzed_instruction(rng: random.Random, names: Sequence[str]) -> str:
         return raw[:rng.randint(0, len(raw))]  # truncated
     if kind == 4:
         return rng.choice(list(KILLERS.values()))[:rng.choice([10, 1000, 10**7])]
-    if kind == 5:
-        return "".join(chr(rng.randrange(1, 0x2FFFF)) for _ in range(rng.randint(0, 300)))
+    if kind == 5:  # any code point but surrogates, which no str sent over DDS can hold
+        return "".join(chr(c) for c in (rng.randrange(1, 0x2FFFF) for _ in range(
+            rng.randint(0, 300))) if not 0xD800 <= c <= 0xDFFF)
     if kind == 6:
         return json.dumps({"id": f"f{rng.randrange(10**6)}", "text": text()}).replace(
             "f", "\\ud83d", rng.randint(0, 2))

@@ -72,7 +72,7 @@ def test_a_map_graph_with_impossible_values_is_a_map_error() -> None:
     good = json.loads(environment_to_json(load_environment("helsinki")))
     for broken in ({**good, "origin": {"lat": 95.0, "lon": 24.9}},
                    {**good, "edges": [[0, 1, -5.0]]},
-                   {**good, "cells": good["cells"] * (MAX_CELLS // len(good["cells"]) + 1)}):
+                   {**good, "cells": [0] * (MAX_CELLS + 1)}):  # refused before reading one
         with pytest.raises(MapError):
             environment_from_json(json.dumps(broken))
 
