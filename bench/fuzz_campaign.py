@@ -227,7 +227,9 @@ def main() -> None:
     ap.add_argument("--tasks", type=int, default=1_000)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
-    os.environ.update(bringup.ros_environment(bringup.pick_domain_id()))
+    domain = os.environ.get("ROS_DOMAIN_ID")
+    os.environ.update(bringup.ros_environment(int(domain) if domain else
+                                              bringup.pick_domain_id()))
     env = bringup.load_environment_cached("helsinki")
     work = Path(tempfile.mkdtemp(prefix="fuzz-campaign-"))
     run_dir, graph_out = work / "graph", work / "bringup.out"

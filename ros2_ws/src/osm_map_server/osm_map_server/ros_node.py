@@ -95,10 +95,6 @@ class BoundedWorker(Generic[Item]):
             return False
         return True
 
-    def pending(self) -> int:
-        """Items waiting (not counting the one being handled)."""
-        return self._queue.qsize()
-
     def stop(self, timeout: float = 2.0) -> None:
         """Let the item in hand finish (up to `timeout`); items still waiting are not handled."""
         while True:
