@@ -143,6 +143,9 @@ def bad_landmark_lists(directory: Path) -> dict[str, Path]:
         "latitude 1e300": landmarks(lat=1e300),
         "opposite sides of the world": json.dumps({"landmarks": [
             {**good[0], "lat": 40.0, "lon": -70.0}, {**good[1], "lat": -40.0, "lon": 110.0}]}),
+        "across the date line": json.dumps({"landmarks": [  # 222 m apart, around the back
+            {**good[0], "lat": 0.0, "lon": 179.999}, {**good[1], "lat": 0.0, "lon": -179.999}]}),
+        "a name of no letters": landmarks(name="!!!"),
         "100,000 [": DEEP_BRACKETS,
         "a boolean latitude": landmarks(lat=True),
         "not UTF-8": None,

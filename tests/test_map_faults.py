@@ -25,6 +25,7 @@ REASONS = {  # what each bad file's error must say
     "latitude 1e300": "not a latitude", "opposite sides of the world": "a map spans at most",
     "100,000 [": "nested too deeply", "a boolean latitude": "needs 'name'",
     "not UTF-8": "not UTF-8", 'an "env" naming its own file': "leads back to",
+    "across the date line": "a map spans at most", "a name of no letters": "no letters",
 }
 
 

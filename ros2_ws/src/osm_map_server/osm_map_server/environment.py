@@ -43,6 +43,7 @@ edges and JSON take about a kilobyte)."""
 MAX_EXTENT_M = 2 * RADIUS_RANGE[1]
 """Widest region, metres east-west or north-south: what the largest radius spans."""
 MAX_LANDMARK_FILE_CHARS = 20_000_000
+MAX_NAME_CHARS = 200
 
 
 class MapError(EnvironmentError):
@@ -314,6 +315,9 @@ def _read_landmark_list(path: Path) -> tuple[dict, list[_Place]]:
         if not ok:
             raise MapError(f"{path}: landmark {i} needs 'name' (text), 'lat', 'lon' (numbers) "
                            f"and an integer 'id', got {item!r:.120}")
+        if not 0 < len(item["name"]) <= MAX_NAME_CHARS:
+            raise MapError(f"{path}: landmark {i} has a name of {len(item['name'])} "
+                           f"characters (1 to {MAX_NAME_CHARS})")
         lat, lon = float(item["lat"]), float(item["lon"])
         if not is_latlon(lat, lon):
             raise MapError(f"{path}: landmark {i} ({item['name']!r:.60}) is at lat {lat:g}, "
@@ -336,19 +340,23 @@ def _landmark_list_environment(name: str, path: Path, params: dict[str, Any],
     lats, lons = [p.lat for p in places], [p.lon for p in places]
     center = params["center"] or ((min(lats) + max(lats)) / 2, (min(lons) + max(lons)) / 2)
     frame = LocalFrame(*center)
+    # Straight-line distances, not east/north alone: those of a place on the far side of the
+    # Earth are small, and it would land in the map.
+    near = [math.dist((0.0, 0.0, 0.0), frame.to_enu(p.lat, p.lon)) <= MAX_EXTENT_M
+            for p in places]
     if params["radius"] is not None:
         region = _region(params)
-        places = [p for p in places
-                  if region.contains(shapely.Point(frame.to_enu(p.lat, p.lon)[:2]))]
+        places = [p for p, close in zip(places, near) if close
+                  and region.contains(shapely.Point(frame.to_enu(p.lat, p.lon)[:2]))]
     else:
         enu = frame.to_enu_many(np.array(lats), np.array(lons))
         pad = float(params["padding"])
         low, high = enu.min(axis=0) - pad, enu.max(axis=0) + pad
-        if ((high - low) > MAX_EXTENT_M).any():
-            raise MapError(f"{path}: the landmarks span {(high - low)[0] / 1000:,.0f} km east-west "
-                           f"and {(high - low)[1] / 1000:,.0f} km north-south; a map spans at "
-                           f"most {MAX_EXTENT_M / 1000:g} km (give a center and a radius to "
-                           "take part of it)")
+        if not all(near) or ((high - low) > MAX_EXTENT_M).any():
+            far = max(math.dist((0.0, 0.0, 0.0), frame.to_enu(p.lat, p.lon)) for p in places)
+            raise MapError(f"{path}: the landmarks lie up to {far / 1000:,.0f} km from their "
+                           f"centre; a map spans at most {MAX_EXTENT_M / 1000:g} km (give a "
+                           "center and a radius to take part of it)")
         region = shapely.box(*low, *high)
     return _build(name, center, places, region, params, source=None)
 
@@ -373,7 +381,10 @@ def _build(name: str, center: tuple[float, float], places: list[_Place],
     if len(places) < 2:
         raise MapError(f"environment {name!r}: only {len(places)} landmark(s) in the region "
                        f"(centre {center}, radius {params['radius']} m); need at least 2")
-    props = [proposition(p.name) for p in places]
+    try:
+        props = [proposition(p.name) for p in places]
+    except ValueError as err:
+        raise MapError(f"environment {name!r}: {err}") from None
     clash = next((p for p in props if props.count(p) > 1), None)
     if clash:
         raise MapError(f"environment {name!r}: two landmarks share the proposition {clash}")
