@@ -46,20 +46,25 @@ class Campaign:
         from sensor_msgs.msg import NavSatFix
         from std_msgs.msg import String
 
+        import rclpy
+
+        from ltl_parser_node.interfaces import result_from_json as parse_result_from_json
+        from ltl_planner_node.interfaces import result_from_json as plan_result_from_json
         from osm_map_server.interfaces import LATCHED_QOS
         from osm_map_server.ros_node import BURST_DEPTH
 
         self.sup, self.String = sup, String
         self.PathMsg, self.PoseStamped, self.NavSatFix = PathMsg, PoseStamped, NavSatFix
         node = sup.node
+        # The campaign's own killers come back on these topics: its supervisor ignores them
+        # quietly, and its counts take only well-formed results.
+        node.get_logger().set_level(rclpy.logging.LoggingSeverity.ERROR)
         self.parse_results: list[dict] = []
         self.plan_results: list[dict] = []
-        node.create_subscription(String, "/ltl/result",
-                                 lambda m: self.parse_results.append(json.loads(m.data)),
-                                 BURST_DEPTH)
-        node.create_subscription(String, "/plan/result",
-                                 lambda m: self.plan_results.append(json.loads(m.data)),
-                                 BURST_DEPTH)
+        for topic, read, kept in (("/ltl/result", parse_result_from_json, self.parse_results),
+                                  ("/plan/result", plan_result_from_json, self.plan_results)):
+            node.create_subscription(String, topic, lambda m, r=read, k=kept: _keep(r, m, k),
+                                     BURST_DEPTH)
         self.pubs = {topic: node.create_publisher(String, topic, BURST_DEPTH) for topic in (
             "/instruction", "/ltl/task", "/ltl/result", "/plan/result", "/mission/status",
             "/drone/status")}
@@ -151,22 +156,35 @@ class Campaign:
         sent = []
         for n in range(count):
             task = heavy_task(props) if n % 100 == 0 else fuzzed_task(rng, props)
-            ident = f"task-{n}{'-heavy' if n % 100 == 0 else ''}"
+            ident = f"ft-{n}{'-heavy' if n % 100 == 0 else ''}"
             self.publish("/ltl/result", json.dumps({  # what the parser says before a task
                 "id": ident, "instruction": "fuzzed", "postfix": task, "infix": None,
                 "score": 0.0, "nbest": [], "landmarks": [], "readback": None, "error": None}))
             self.publish("/ltl/task", task)
             sent.append(ident)
             self.pause(0.05)
-        self.wait(lambda: {r["id"] for r in self.plan_results[before:]} >= set(sent),
-                  f"answers to {count} tasks")
-        plans = [r for r in self.plan_results[before:] if not r["superseded"]]
+        def answers() -> list[dict]:
+            return [r for r in self.plan_results[before:] if not r["superseded"]]
+
+        self.wait(lambda: len(answers()) >= count, f"answers to {count} tasks")
+        plans = answers()
         ids = Counter(r["id"] for r in plans)
         kinds = Counter((r["error"] or "planned").split(":")[0][:40] for r in plans)
+        # A task whose /ltl/result was too large to read is answered under an id of the
+        # planner's own ("task-<n>"), as one the parser never announced.
         print(f"fuzzed tasks: {count} sent at 20/s ({count // 100 or 1} heavy searches among "
-              f"them); ids answered {sum(ids[i] >= 1 for i in sent)}/{count}, exactly once "
-              f"{sum(ids[i] == 1 for i in sent)}; busy answers {kinds.get('busy', 0)}")
+              f"them), {len(plans)} answers; ids answered exactly once "
+              f"{sum(ids[i] == 1 for i in sent)}/{count}, the rest under the planner's own ids "
+              f"{sum(1 for r in plans if r['id'].startswith('task-'))}; busy answers "
+              f"{kinds.get('busy', 0)}")
         print("  answers by kind: " + ", ".join(f"{k} {v}" for k, v in kinds.most_common(6)))
+
+
+def _keep(read, msg, kept: list[dict]) -> None:
+    try:
+        kept.append(read(msg.data))
+    except ValueError:
+        pass  # one of the campaign's own killers
 
 
 def bad_maps(work: Path) -> None:
