@@ -24,6 +24,7 @@ import tempfile
 import time
 from collections import Counter
 from pathlib import Path
+from typing import Callable
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
@@ -82,7 +83,7 @@ class Campaign:
         until = time.monotonic() + seconds
         self.sup.spin_until(lambda: time.monotonic() >= until, seconds + 10, "a pause")
 
-    def wait(self, condition, what: str) -> bool:
+    def wait(self, condition: Callable[[], bool], what: str) -> bool:
         try:
             self.sup.spin_until(condition, ANSWER_S, what)
         except TimeoutError as err:

@@ -120,6 +120,20 @@ def test_bad_waypoint_files_say_why(tmp_path, text: str, message: str) -> None:
         m.load_waypoint_file(path, 30.0)
 
 
+@pytest.mark.parametrize("suffix", [".json", ".plan"])
+@pytest.mark.parametrize("text, message", [
+    ("[" * 100_000, "nested too deeply"),
+    ('[[' + "9" * 5000 + ', 0]]', "5,000 digits"),
+    ('[[NaN, 0]]', "NaN is not a JSON value"),
+])
+def test_unreadable_mission_files_say_why(tmp_path, suffix: str, text: str,
+                                          message: str) -> None:
+    path = tmp_path / f"bad{suffix}"
+    path.write_text(text)
+    with pytest.raises(m.MissionFormatError, match=message):
+        m.load_waypoint_file(path, 30.0)
+
+
 def test_bad_plans_and_parameters_say_why() -> None:
     with pytest.raises(m.MissionFormatError, match="fileType"):
         m.plan_from_json('{"fileType": "Fence"}')

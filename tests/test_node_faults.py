@@ -90,7 +90,8 @@ def test_planner_survives_killers_on_all_its_topics(spawn, ros_node, helsinki) -
         for pub in (wire.parse, wire.mission):
             pub.publish(String(data=raw))
         wire.task.publish(String(data=raw))  # each a task: answered with an error
-    wire.fix.publish(NavSatFix(latitude=float("nan"), longitude=1e300))
+    for lat, lon in ((float("nan"), 1e300), (95.0, 500.0)):  # no fix on Earth: not a start
+        wire.fix.publish(NavSatFix(latitude=lat, longitude=lon))
     spin_until(ros_node, lambda: len(wire.results) >= 1 + len(KILLERS), ANSWER_S,
                "an answer to every killer task")
     assert all(r["error"] for r in wire.results[1:])
@@ -101,7 +102,9 @@ def test_planner_survives_killers_on_all_its_topics(spawn, ros_node, helsinki) -
     wire.task.publish(String(data="at_ateneum F"))
     assert wire.result("\ufffd")["landmarks"][-1] == "Ateneum"
     wire.send("at_kaisa_talo F", "after")
-    assert wire.result("after")["error"] is None  # still on the good map
+    after = wire.result("after")
+    assert after["error"] is None  # still on the good map
+    assert after["start"] == helsinki.home_cell
     healthy(planner)
 
 

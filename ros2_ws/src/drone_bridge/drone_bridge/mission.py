@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Iterable, Sequence
 
 from osm_map_server.geodesy import LocalFrame
+from osm_map_server.safe_json import PayloadError, read_json
 
 # MAVLink numbers used here (common.xml); named so the code reads as the spec does.
 MAV_CMD_NAV_WAYPOINT = 16
@@ -297,9 +298,9 @@ def mission_from_path(points_enu: Sequence[tuple[float, float]], frame: LocalFra
 def waypoints_from_json(text: str) -> list[tuple[float, float]]:
     """A JSON list of [lat, lon] pairs (a third number, altitude, is ignored)."""
     try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise MissionFormatError(f"waypoints are not JSON: {exc}") from None
+        data = read_json(text, "waypoints")
+    except PayloadError as exc:
+        raise MissionFormatError(str(exc)) from None
     if not isinstance(data, list) or not data:
         raise MissionFormatError("waypoints must be a non-empty JSON list of [lat, lon]")
     points = []
@@ -365,9 +366,9 @@ def plan_to_json(mission: Mission, cruise_speed: float = 5.0, hover_speed: float
 def plan_from_json(text: str) -> Mission:
     """A Mission from a QGroundControl .plan document (SimpleItems only)."""
     try:
-        plan = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise MissionFormatError(f".plan file is not JSON: {exc}") from None
+        plan = read_json(text, ".plan file")
+    except PayloadError as exc:
+        raise MissionFormatError(str(exc)) from None
     if not isinstance(plan, dict) or plan.get("fileType") != "Plan":
         raise MissionFormatError('not a QGroundControl plan (needs "fileType": "Plan")')
     body = plan.get("mission")

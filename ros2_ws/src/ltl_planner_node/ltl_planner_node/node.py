@@ -37,7 +37,7 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import NavSatFix, NavSatStatus
 from std_msgs.msg import String
 
-from osm_map_server.environment import Environment, MapError
+from osm_map_server.environment import Environment, MapError, is_latlon
 from osm_map_server.interfaces import GRAPH_TOPIC, LATCHED_QOS, MAP_FRAME, environment_from_json
 from osm_map_server.ros_node import (BURST_DEPTH, DISCOVERY_GRACE, BoundedWorker, guarded,
                                      one_line, parameter, run_node, wait_for_subscribers)
@@ -171,8 +171,9 @@ class Planner(Node):
         self._work()
 
     def _on_fix(self, msg: NavSatFix) -> None:
-        if msg.status.status != NavSatStatus.STATUS_NO_FIX and math.isfinite(msg.latitude) \
-                and math.isfinite(msg.longitude):
+        # An impossible fix is dropped: kept, it would be every later task's start.
+        if msg.status.status != NavSatStatus.STATUS_NO_FIX and is_latlon(msg.latitude,
+                                                                         msg.longitude):
             self.fix = (msg.latitude, msg.longitude)
 
     def _on_mission(self, msg: String) -> None:
@@ -271,7 +272,6 @@ class Planner(Node):
                    f"({result['cycle_cost']:.0f} m each)" if result["cycle"] else "")
             self.get_logger().info(f"{result['id']}: {' -> '.join(result['landmarks'])} "
                                    f"({result['cost']:.0f} m, {len(result['cells'])} cells){lap}")
-
 
     def destroy_node(self) -> None:
         self.worker.stop()

@@ -19,6 +19,7 @@ import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import ParameterException
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.impl.rcutils_logger import RcutilsLogger
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 
@@ -140,7 +141,7 @@ def run_node(make_node: Callable[[], Node], name: str,
         rclpy.try_shutdown()
 
 
-def _spin(node: Node, executor: Executor, logger) -> None:
+def _spin(node: Node, executor: Executor, logger: RcutilsLogger) -> None:
     while True:
         try:
             rclpy.spin(node, executor=executor)
