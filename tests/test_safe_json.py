@@ -67,3 +67,12 @@ def test_no_killer_message_escapes_as_anything_but_a_payload_error(name) -> None
     except PayloadError:
         return
     write_json(payload).encode("utf-8")  # what reads must be publishable again
+
+
+@pytest.mark.parametrize("name", ["100,000 [", "5,000-digit number", "NaN", "wrong types"])
+def test_a_corrupt_signing_store_is_ignored_not_fatal(tmp_path, name) -> None:
+    from drone_bridge.sitl_link import load_signing_state
+
+    store = tmp_path / "signing.json"
+    store.write_text(KILLERS[name])
+    assert load_signing_state(str(store)) == {}

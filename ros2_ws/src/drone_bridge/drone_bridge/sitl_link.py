@@ -20,6 +20,8 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from osm_map_server.safe_json import read_json
+
 log = logging.getLogger("drone-sitl")
 
 UNSIGNED_ALLOWED = {mavlink.MAVLINK_MSG_ID_HEARTBEAT, mavlink.MAVLINK_MSG_ID_RADIO_STATUS}
@@ -56,8 +58,8 @@ def load_signing_state(path: str) -> dict:
     """Saved signing timestamps ({} when there are none or the file is unreadable): the link's
     own timestamp (10 us units since 2015) and {(link, system, component): last accepted}."""
     try:
-        with open(path) as saved:
-            state = json.load(saved)
+        with open(path, "rb") as saved:
+            state = read_json(saved.read(), path)
         streams = {(int(a), int(b), int(c)): int(ts) for a, b, c, ts in state["streams"]}
         return {"timestamp": int(state["timestamp"]), "streams": streams}
     except FileNotFoundError:
