@@ -6,6 +6,8 @@ from __future__ import annotations
 import threading
 import time
 
+from rclpy.executors import SingleThreadedExecutor
+
 from osm_map_server import ros_node as plumbing
 from osm_map_server.ros_node import BoundedWorker, guarded, one_line
 
@@ -58,5 +60,7 @@ def test_spinning_resumes_after_an_error_reaches_the_executor(ros_node) -> None:
         raise KeyboardInterrupt  # the second call ends the spin, as Ctrl-C would
 
     ros_node.create_timer(0.01, tick)
-    plumbing._spin(ros_node, ros_node.get_logger())  # what run_node spins with
+    executor = SingleThreadedExecutor()
+    plumbing._spin(ros_node, executor, ros_node.get_logger())  # what run_node spins with
+    executor.shutdown()
     assert calls == [0, 1]
