@@ -34,10 +34,9 @@ from drone_ltl_interfaces.msg import LtlResult, MissionStatus, PlanResult
 from ltl_parser_node.interfaces import INSTRUCTION_TOPIC
 from ltl_parser_node.interfaces import RESULT_TOPIC as PARSE_RESULT_TOPIC
 from ltl_parser_node.interfaces import result_from_json
-from osm_map_server.ros_node import wait_for_subscribers
+from osm_map_server.ros_node import BURST_DEPTH, guarded, wait_for_subscribers
 
 MAX_GOALS = 4  # goals followed at once; each holds an executor thread (see bridge main())
-RESULT_DEPTH = 100  # /ltl/result history: a burst of others' answers must not drop ours
 POLL_S = 0.1  # how often a waiting goal looks for a cancel
 ENDED_WAIT_S = 3.0  # after an abort, for the mission's final status (the result carries it)
 CANCELED_MEMORY = 100  # ids of canceled goals whose plan must not be flown, newest kept
@@ -112,8 +111,9 @@ class FlyInstructionServer:
         self._canceled: collections.OrderedDict[str, None] = collections.OrderedDict()
         group = ReentrantCallbackGroup()
         self._instruction_pub = node.create_publisher(String, INSTRUCTION_TOPIC, 10)
-        node.create_subscription(String, PARSE_RESULT_TOPIC, self._on_parse, RESULT_DEPTH,
-                                 callback_group=group)
+        node.create_subscription(String, PARSE_RESULT_TOPIC,
+                                 guarded(node, PARSE_RESULT_TOPIC, self._on_parse),
+                                 BURST_DEPTH, callback_group=group)  # others' bursts too
         self._server = ActionServer(node, FlyInstruction, FLY_INSTRUCTION_ACTION, self._execute,
                                     goal_callback=self._on_goal,
                                     cancel_callback=lambda handle: CancelResponse.ACCEPT,
