@@ -69,7 +69,7 @@ def test_beam_scores_are_the_sequence_log_probabilities():
     parser.network.eval()
     with torch.no_grad():
         candidates = parser.beam_search(inp, beam=5)
-        lp = parser.sequence_log_probs(inp, [parser.token_ids(c.postfix) for c in candidates])
+        lp = parser.sequence_log_probs(inp, [parser.token_ids(c.postfix, inp) for c in candidates])
     assert lp.tolist() == pytest.approx([c.score for c in candidates], abs=1e-4)
 
 

@@ -40,6 +40,7 @@ setup(
             'parser = ltl_parser_node.node:main',
             'ltl-parse = ltl_parser_node.cli:main',
             'ltl-train = ltl_parser_node.train:main',
+            'ltl-train-general = ltl_parser_node.train_general:main',
             'ltl-eval = ltl_parser_node.evaluate:main',
             'ltl-baseline = ltl_parser_node.baseline:main',
             'ltl-annotate = ltl_parser_node.annotate:main',

@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Sequence
 
 from ltl_planner_node import ltl
+from ltl_parser_node import grammar, patterns
 from ltl_parser_node.data import TSV_COLUMNS
 
 UTTERANCES_PER_TRAJECTORY = 3
@@ -232,22 +233,28 @@ class Phraser:
         return self.t.heading.format(d=_COMPASS[octant])
 
     def name(self, rng: random.Random, landmark: str) -> str:
-        """A landmark as people write it: a usual or other name, article or not, case, typo."""
-        usual, *others = self.variants[landmark]
-        said = rng.choice(others) if others and rng.random() < P_ALIAS else usual
-        if rng.random() < P_TYPO:
-            said = typo(rng, said)
-        if rng.random() < P_NAME_CASE:
-            said = said.lower()
-        if said.lower().startswith("the "):
-            return said[4:] if rng.random() < P_ARTICLE else said
-        return "the " + said if rng.random() < P_ARTICLE else said
+        return say_name(rng, self.variants[landmark])
+
+
+def say_name(rng: random.Random, variants: Sequence[str]) -> str:
+    """A landmark as people write it: a usual or other name, article or not, case, typo."""
+    usual, *others = variants
+    said = rng.choice(others) if others and rng.random() < P_ALIAS else usual
+    if rng.random() < P_TYPO:
+        said = typo(rng, said)
+    if rng.random() < P_NAME_CASE:
+        said = said.lower()
+    if said.lower().startswith("the "):
+        return said[4:] if rng.random() < P_ARTICLE else said
+    return "the " + said if rng.random() < P_ARTICLE else said
 
 
 def spoken_names(name: str, aliases: Sequence[str]) -> tuple[str, ...]:
-    """Ways to write a landmark, the usual one first: the name without a parenthetical, the
-    whole name, the parenthetical itself, and each local name ('A / B' is two names)."""
+    """Ways to write a landmark, the usual one first: the name without a parenthetical or a
+    trailing " - CODE", the whole name, the parenthetical itself, and each local name ('A / B'
+    is two names)."""
     bare = re.sub(r"\s*\([^)]*\)", "", name).strip() or name
+    bare = bare.split(" - ")[0].strip() or bare
     inner = re.findall(r"\(([^)]*)\)", name)
     parts = [part.strip() for alias in aliases for part in alias.split("/")]
     return tuple(dict.fromkeys(n for n in (bare, name, *inner, *parts) if n))
@@ -348,6 +355,258 @@ def write_dataset(env, annotations: Sequence[Annotation], out: Path) -> None:
     (out / "paths.json").write_text(json.dumps(paths, indent=1) + "\n", encoding="utf-8")
 
 
+# --------------------------------------------------------------------------- mission patterns
+
+@dataclass(frozen=True)
+class LandmarkMap:
+    """The landmarks of one map as the general parser's training sees them: each
+    proposition's spoken names, the usual one first."""
+
+    name: str
+    variants: dict[str, tuple[str, ...]]
+
+    def table(self) -> dict[str, list[str]]:
+        """{proposition: [name, alias, ...]}, what a LandmarkMatcher is built from."""
+        return {p: list(v) for p, v in self.variants.items()}
+
+    @classmethod
+    def from_environment(cls, env) -> "LandmarkMap":
+        return cls(env.name, {lm.proposition: spoken_names(lm.name, lm.aliases)
+                              for lm in env.landmarks})
+
+    @classmethod
+    def from_names(cls, name: str, names: Sequence[str]) -> "LandmarkMap":
+        return cls(name, {ltl.proposition(n): spoken_names(n, ()) for n in names})
+
+
+@dataclass(frozen=True)
+class PatternExample:
+    """One synthetic instruction: its words, the map it is on, its family, the intent's
+    formula (postfix over the map's propositions) and the trajectories (proposition traces)
+    that satisfy it and that break it."""
+
+    utterance: str
+    map_name: str
+    family: str
+    formula: str
+    positive: tuple[tuple[frozenset[str], ...], ...]
+    negative: tuple[tuple[frozenset[str], ...], ...]
+
+    def to_json(self) -> dict:
+        def as_lists(ts):
+            return [[sorted(state) for state in t] for t in ts]
+        return {"utterance": self.utterance, "map": self.map_name, "family": self.family,
+                "formula": self.formula, "positive": as_lists(self.positive),
+                "negative": as_lists(self.negative)}
+
+    @classmethod
+    def from_json(cls, payload: dict) -> "PatternExample":
+        def as_traces(ts):
+            return tuple(tuple(frozenset(state) for state in t) for t in ts)
+        return cls(str(payload["utterance"]), str(payload["map"]), str(payload["family"]),
+                   str(payload["formula"]), as_traces(payload["positive"]),
+                   as_traces(payload["negative"]))
+
+
+PATTERNS_FILE, MAPS_FILE = "patterns.jsonl", "maps.json"
+
+
+def write_patterns(maps: Sequence[LandmarkMap], examples: Sequence[PatternExample],
+                   out: Path) -> None:
+    """OUT/patterns.jsonl (one example a line) and OUT/maps.json (their maps' names)."""
+    out.mkdir(parents=True, exist_ok=True)
+    (out / MAPS_FILE).write_text(json.dumps({m.name: m.variants for m in maps}, indent=1,
+                                            ensure_ascii=False) + "\n", encoding="utf-8")
+    (out / PATTERNS_FILE).write_text("".join(json.dumps(e.to_json(), ensure_ascii=False) + "\n"
+                                             for e in examples), encoding="utf-8")
+
+
+def read_patterns(directory: Path) -> tuple[dict[str, LandmarkMap], list[PatternExample]]:
+    """What `write_patterns` wrote: the maps by name and the examples."""
+    directory = Path(directory)
+    try:
+        maps = {name: LandmarkMap(name, {p: tuple(v) for p, v in variants.items()})
+                for name, variants in json.loads((directory / MAPS_FILE).read_text(
+                    encoding="utf-8")).items()}
+        examples = [PatternExample.from_json(json.loads(line)) for line in
+                    (directory / PATTERNS_FILE).read_text(encoding="utf-8").splitlines()
+                    if line.strip()]
+    except (OSError, ValueError, KeyError) as exc:
+        raise ValueError(f"cannot read pattern examples from {directory}: {exc}") from exc
+    return maps, examples
+
+
+_ADJECTIVES = ("old", "new", "north", "south", "east", "west", "red", "blue", "green", "grand",
+               "central", "main", "little", "upper", "lower", "royal", "white", "black",
+               "golden", "silver", "river", "hill", "lake", "harbor", "oak", "maple", "pine")
+_NOUNS = ("library", "tower", "bridge", "market", "church", "school", "station", "park",
+          "garden", "museum", "cafe", "bakery", "hospital", "stadium", "pier", "fountain",
+          "gate", "square", "hall", "warehouse", "factory", "lab", "dorm", "gym", "pharmacy",
+          "bank", "hotel", "theater", "chapel", "plaza", "bookstore", "pub", "diner",
+          "observatory", "clinic", "arena", "depot", "mill", "barn", "lighthouse", "college",
+          "post office", "fire station", "city hall", "parking lot", "playground", "court",
+          "cinema", "gallery", "restaurant", "grocery store", "laundromat", "monument")
+_SYLLABLES = ("ka", "lo", "mar", "vin", "ber", "ton", "sel", "ri", "dan", "ha", "wel", "mo",
+              "ly", "gar", "en", "tor", "bel", "fi", "na", "sto", "ker", "pa", "ru", "shi")
+
+
+def random_map(rng: random.Random, index: int, size: int = 12) -> LandmarkMap:
+    """A made-up map: names like "Old Mill", "Kalovin Library", "Danton's Cafe"."""
+    names: dict[str, str] = {}
+    while len(names) < size:
+        noun = rng.choice(_NOUNS)
+        word = "".join(rng.choice(_SYLLABLES) for _ in range(rng.randint(2, 3))).capitalize()
+        name = rng.choice((f"{rng.choice(_ADJECTIVES).capitalize()} {noun.title()}",
+                           f"{word} {noun.title()}", f"{word}'s {noun.title()}",
+                           f"{word} {rng.choice(_NOUNS).title()} {noun.title()}", word,
+                           f"{noun.title()} {rng.randint(1, 9)}"))
+        names.setdefault(ltl.proposition(name), name)
+    return LandmarkMap.from_names(f"random-{index}", list(names.values()))
+
+
+LANG2LTL_FAMILIES = ("visit", "sequenced_visit", "ordered_visit", "strictly_ordered_visit",
+                     "patrolling", "global_avoidance", "past_avoidance",
+                     "upper_restricted_avoidance", "lower_restricted_avoidance",
+                     "exact_restricted_avoidance", "future_avoidance", "delayed_reaction",
+                     "bound_delay", "wait", "prompt_reaction")
+"""The catalogue families people ask for most (Menghi et al.'s visits, patrolling, avoidance
+and reactions)."""
+FLIGHT_FAMILIES = ("flight", "choice", "end_at", "stay")
+"""What a flight adds: a start, a route, landing and things to keep away from ("flight"), a
+choice, ending at a place, staying within one."""
+P_FLIGHT = 0.3
+_LIST_SIZES = {"visit": (1, 5), "patrolling": (1, 5), "global_avoidance": (1, 5),
+               "sequenced_visit": (2, 5), "ordered_visit": (2, 5),
+               "strictly_ordered_visit": (2, 5), "choice": (2, 4)}
+_OPENERS = ("", "", "", "", "please", "drone,", "robot,", "okay,", "alright,", "hey drone,",
+            "now,", "next task:", "mission:")
+_CLOSERS = (".", "", ".", " please.", "!", ", thanks.", " thank you.", ".")
+_STARTS = ("from {s},", "starting at {s},", "take off from {s} and", "leave {s} and",
+           "begin at {s},", "starting from {s},", "you are at {s};", "departing {s},")
+_AVOIDS_AFTER = (", but avoid {x}", " while avoiding {x}", ", never over {x}",
+                 ", never flying over {x}", ". do not go near {x}", " and stay away from {x}",
+                 ", {x} must be avoided", ", without passing {x}", ", keeping clear of {x}",
+                 " but never enter {x}", ", and don't go to {x}", ", avoiding {x} at all times")
+_AVOIDS_BEFORE = ("avoid {x}.", "never fly over {x}.", "without going through {x},",
+                  "staying away from {x},", "{x} is off limits.", "do not enter {x}.")
+_LANDINGS = (", then land at {c}", " and finally land at {c}", ", and end at {c}",
+             ", then finish at {c}", " before landing at {c}", ", ending at {c}")
+
+
+def _route_formula(props: Sequence[str], land: bool) -> ltl.Formula:
+    if not land:
+        return patterns.sequenced_visit(props)
+    last: ltl.Formula = patterns.end_at(props[-1])
+    for p in reversed(props[:-1]):
+        last = ("F", ("&", p, last))
+    return last
+
+
+class PatternAnnotator:
+    """Writes synthetic instructions of every mission pattern over many maps' landmarks."""
+
+    def __init__(self, maps: Sequence[LandmarkMap], seed: int):
+        if not maps:
+            raise ValueError("the pattern annotator needs at least one map")
+        self.maps = list(maps)
+        self.rng = random.Random(f"patterns:{seed}")
+
+    def examples(self, n: int) -> list[PatternExample]:
+        out: list[PatternExample] = []
+        while len(out) < n:
+            example = self.example()
+            if example is not None:
+                out.append(example)
+        return out
+
+    def example(self) -> PatternExample | None:
+        rng = self.rng
+        lmap = rng.choice(self.maps)
+        family = (rng.choice(FLIGHT_FAMILIES) if rng.random() < P_FLIGHT
+                  else rng.choice(LANG2LTL_FAMILIES))
+        if family == "flight":
+            text, formula = self._flight(lmap)
+        else:
+            text, formula = self._pattern(lmap, family)
+        found = patterns.traces(rng, formula)
+        if found is None:
+            return None
+        utterance = sentence_case([p for p in (rng.choice(_OPENERS), text) if p])
+        utterance += rng.choice(_CLOSERS) if utterance[-1] not in ".!?" else ""
+        if rng.random() < P_LOWER:
+            utterance = utterance.lower()
+        return PatternExample(utterance, lmap.name, family, ltl.to_postfix(formula),
+                              found.positive, found.negative)
+
+    def _pick(self, lmap: LandmarkMap, k: int) -> list[str]:
+        return self.rng.sample(sorted(lmap.variants), min(k, len(lmap.variants)))
+
+    def _say(self, lmap: LandmarkMap, props: Sequence[str]) -> list[str]:
+        return [say_name(self.rng, lmap.variants[p]) for p in props]
+
+    def _pattern(self, lmap: LandmarkMap, family: str) -> tuple[str, ltl.Formula]:
+        rng = self.rng
+        build = patterns.FAMILIES[family]
+        if build.takes == "count":
+            props, count = self._pick(lmap, 1), rng.randint(1, patterns.MAX_COUNT)
+            intent = grammar.PatternIntent(family, tuple(props), count)
+            formula = build.build(props[0], count)
+        else:
+            low, high = _LIST_SIZES.get(family, (2, 2) if build.takes == "pair" else (1, 1))
+            props = self._pick(lmap, rng.randint(low, high))
+            intent = grammar.PatternIntent(family, tuple(props))
+            formula = build.build(*((props,) if build.takes == "list" else props))
+        return grammar.render(intent, self._say(lmap, props), rng), formula
+
+    def _flight(self, lmap: LandmarkMap) -> tuple[str, ltl.Formula]:
+        """From a start (sometimes) along a route (sometimes ending with a landing), keeping
+        away from one or two landmarks (sometimes)."""
+        rng = self.rng
+        n_route, n_avoid = rng.randint(1, 4), (0, 1, 1, 2)[rng.randrange(4)]
+        has_start = rng.random() < 0.4
+        props = self._pick(lmap, n_route + n_avoid + has_start)
+        start = props.pop() if has_start else None
+        avoid, route = props[n_route:], props[:n_route]
+        land = rng.random() < 0.3
+        names = self._say(lmap, route)
+        if land and len(route) > 1:
+            head = grammar.render(grammar.PatternIntent("sequenced_visit" if len(route) > 2
+                                                        else "visit", tuple(route[:-1])),
+                                  names[:-1], rng)
+            text = head + rng.choice(_LANDINGS).format(c=names[-1])
+        else:
+            family = "end_at" if land else ("visit" if len(route) == 1 else "sequenced_visit")
+            text = grammar.render(grammar.PatternIntent(family, tuple(route)), names, rng)
+        formula = _route_formula(route, land)
+        parts = [text]
+        if start is not None:
+            parts.insert(0, rng.choice(_STARTS).format(s=say_name(rng, lmap.variants[start])))
+            formula = ("&", start, formula)
+        if avoid:
+            said = grammar.list_phrase(self._say(lmap, avoid), rng.choice(("and", "or")), rng)
+            if rng.random() < 0.35:
+                parts.insert(0, rng.choice(_AVOIDS_BEFORE).format(x=said))
+            else:
+                parts[-1] += rng.choice(_AVOIDS_AFTER).format(x=said)
+            formula = ("&", formula, patterns.global_avoidance(avoid))
+        return sentence_case(parts), formula
+
+
+def pattern_maps(random_maps: int = 40, seed: int = 0) -> list[LandmarkMap]:
+    """The maps of the synthetic pattern instructions: Helsinki, the PRC campus (when its data
+    is there) and made-up maps. The paper's ten cities are left out, so that a model trained
+    without one of them (leave-one-city-out) has never seen its names anywhere."""
+    from osm_map_server.environment import MapError, load_environment
+    maps: list[LandmarkMap] = []
+    for name in ("helsinki", "prc"):
+        try:
+            maps.append(LandmarkMap.from_environment(load_environment(name)))
+        except MapError:
+            continue  # prc's data may be absent; the made-up maps still give variety
+    rng = random.Random(f"maps:{seed}")
+    return maps + [random_map(rng, i) for i in range(random_maps)]
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """ltl-annotate --env helsinki --n N --seed S --templates A|B --out DIR"""
     parser = argparse.ArgumentParser(prog="ltl-annotate", description=__doc__.splitlines()[0])
@@ -359,7 +618,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--per-trajectory", type=int, default=UTTERANCES_PER_TRAJECTORY,
                         help="utterances per trajectory")
     parser.add_argument("--out", type=Path, required=True, help="output directory")
+    parser.add_argument("--patterns", type=int, metavar="N",
+                        help="instead: N mission-pattern instructions over many maps (the "
+                             "general parser's synthetic data), to OUT/patterns.jsonl")
+    parser.add_argument("--random-maps", type=int, default=40,
+                        help="with --patterns: made-up maps besides Helsinki and PRC")
     args = parser.parse_args(argv)
+    if args.patterns is not None:
+        if args.patterns < 1:
+            parser.error("--patterns must be at least 1")
+        maps = pattern_maps(args.random_maps, seed=args.seed)
+        examples = PatternAnnotator(maps, args.seed).examples(args.patterns)
+        write_patterns(maps, examples, args.out)
+        print(f"ltl-annotate: {len(examples)} pattern instructions over {len(maps)} maps -> "
+              f"{args.out / PATTERNS_FILE}")
+        return 0
     if args.n < 1 or args.per_trajectory < 1:
         parser.error("--n and --per-trajectory must be at least 1")
     from osm_map_server.environment import MapError, load_environment

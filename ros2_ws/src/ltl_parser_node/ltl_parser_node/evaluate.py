@@ -135,6 +135,14 @@ def landmark_matcher(env: Environment) -> LandmarkMatcher:
                                           for lm in env.landmarks)
 
 
+def for_environment(parser, env: Environment):
+    """The parser reading this map's landmark names: a general parser is grounded to them, a
+    city parser (or the baseline) reads its own."""
+    bind = getattr(parser, "with_landmarks", None)
+    return bind({lm.proposition: [lm.name, *lm.aliases] for lm in env.landmarks}) if bind \
+        else parser
+
+
 def goal_named(env: Environment, examples: Sequence[Example]) -> list[bool]:
     """Per row, whether the instruction names the trajectory's goal landmark."""
     matcher = landmark_matcher(env)
@@ -187,6 +195,7 @@ def evaluate(parser, city_data: CityData, examples: Sequence[Example], env: Envi
     right and named, and the error.
     """
     started = time.perf_counter()
+    parser = for_environment(parser, env)
     cells = _start_cells(city_data, examples, env)
     names = city_data.names_by_id
     planner = _Planner(env)

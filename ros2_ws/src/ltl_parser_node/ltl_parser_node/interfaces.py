@@ -15,10 +15,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping, Protocol, Sequence
 
-from ltl_parser_node.text import LandmarkMatcher, words
+from ltl_parser_node.semantics import equivalent
+from ltl_parser_node.text import LandmarkMatcher, cased_words, osa_distance, words
 from ltl_planner_node import ltl
 from osm_map_server.interfaces import check_keys
 from osm_map_server.safe_json import PayloadError, read_json, write_json
+
+GENERAL_MODEL = "general"
+"""models/general: the parser for every map without a model of its own."""
 
 INSTRUCTION_TOPIC = "/instruction"
 TASK_TOPIC = "/ltl/task"
@@ -35,11 +39,24 @@ _OPTIONAL_NUMBER = (float, int, type(None))
 RESULT_KEYS: dict[str, type | tuple[type, ...]] = {
     "id": str, "instruction": str, "postfix": _OPTIONAL_STR, "infix": _OPTIONAL_STR,
     "score": _OPTIONAL_NUMBER, "nbest": list, "landmarks": list, "readback": _OPTIONAL_STR,
-    "error": _OPTIONAL_STR,
+    "ambiguous": bool, "alternatives": list, "error": _OPTIONAL_STR,
 }
 """Keys of /ltl/result: a parse has error None; an error result has postfix, infix, score and
-readback None and empty nbest and landmarks."""
+readback None, ambiguous false and empty nbest, landmarks and alternatives.
+
+- ``nbest``: candidates ({"postfix", "score"}: log-probability), best first, one per spelling
+  that `ltl.simplify` tells apart;
+- ``alternatives``: the other readings that differ in meaning from the best and from each other
+  (LTLf equivalence, `semantics.equivalent`), at most MAX_ALTERNATIVES, best first, each
+  {"postfix", "infix", "score", "readback"};
+- ``ambiguous``: the best two readings differ in meaning and the second's log-probability is
+  within AMBIGUITY_MARGIN of the best's: the instruction should be confirmed or rephrased."""
 CANDIDATE_KEYS: dict[str, type | tuple[type, ...]] = {"postfix": str, "score": (float, int)}
+ALTERNATIVE_KEYS: dict[str, type | tuple[type, ...]] = {"postfix": str, "infix": str,
+                                                        "score": (float, int), "readback": str}
+MAX_ALTERNATIVES = 3
+AMBIGUITY_MARGIN = 1.0
+"""Nats: a second reading at least e^-1 (37%) as likely as the best makes a parse ambiguous."""
 
 
 class InstructionError(ValueError):
@@ -53,19 +70,49 @@ class Parser(Protocol):
         """Candidates (with ``postfix`` and ``score``), best first; may take ``beam=``."""
 
 
+def model_dir_for(environment: str, models_dir: Path | None = None) -> Path:
+    """The model an environment is parsed with: <models>/<environment> when it holds one, else
+    the general parser, <models>/general, which grounds any map's landmarks by name. <models>
+    is models_dir, else the folder `locations.models_dir` finds (FolderNotFound if none)."""
+    from ltl_parser_node.locations import models_dir as find_models
+    root = Path(models_dir) if models_dir is not None else find_models()
+    own = root / environment
+    return own if (own / "config.json").is_file() else root / GENERAL_MODEL
+
+
 # --------------------------------------------------------------------------- the result JSON
+
+def distinct_readings(candidates: Sequence, limit: int = 1 + MAX_ALTERNATIVES) -> list:
+    """The candidates, best first, with each one equivalent to a better one left out; at most
+    ``limit`` (only the first 2 * limit candidates are compared)."""
+    kept: list = []
+    for c in candidates[:2 * limit]:
+        if not any(equivalent(c.postfix, k.postfix) for k in kept):
+            kept.append(c)
+        if len(kept) == limit:
+            break
+    return kept
+
 
 def parse_result(instruction_id: str, instruction: str, candidates: Sequence,
                  names: Mapping[str, str]) -> dict:
-    """The result for a parse: the best candidate's forms, read-back and grounded landmarks."""
+    """The result for a parse: the best candidate's forms, read-back and grounded landmarks,
+    the other readings that mean something else, and whether the best two are too close."""
     best = ltl.parse_postfix(candidates[0].postfix)
     grounded = sorted(ltl.propositions(best))
+    readings = distinct_readings(candidates)
+    alternatives = [{"postfix": c.postfix, "infix": ltl.to_infix(ltl.parse_postfix(c.postfix)),
+                     "score": float(c.score),
+                     "readback": ltl.describe(ltl.parse_postfix(c.postfix), names)}
+                    for c in readings[1:]]
+    ambiguous = len(readings) > 1 and readings[0].score - readings[1].score < AMBIGUITY_MARGIN
     return {
         "id": instruction_id, "instruction": instruction, "postfix": candidates[0].postfix,
         "infix": ltl.to_infix(best), "score": float(candidates[0].score),
         "nbest": [{"postfix": c.postfix, "score": float(c.score)} for c in candidates],
         "landmarks": [names.get(p, p) for p in grounded],
-        "readback": ltl.describe(best, names), "error": None,
+        "readback": ltl.describe(best, names), "ambiguous": bool(ambiguous),
+        "alternatives": alternatives, "error": None,
     }
 
 
@@ -73,8 +120,8 @@ def error_result(instruction_id: str, instruction: str, message: str) -> dict:
     """The result for an instruction that could not be parsed (its text echoed at most
     MAX_INSTRUCTION_CHARS long, so an oversized input is not sent back whole)."""
     return {"id": instruction_id, "instruction": instruction[:MAX_INSTRUCTION_CHARS],
-            "postfix": None, "infix": None,
-            "score": None, "nbest": [], "landmarks": [], "readback": None, "error": message}
+            "postfix": None, "infix": None, "score": None, "nbest": [], "landmarks": [],
+            "readback": None, "ambiguous": False, "alternatives": [], "error": message}
 
 
 def result_to_json(result: dict) -> str:
@@ -96,6 +143,10 @@ def check_result(payload: object) -> dict:
         if not isinstance(candidate, dict):
             raise ValueError(f"/ltl/result nbest[{i}] must be an object")
         check_keys(candidate, CANDIDATE_KEYS, f"/ltl/result nbest[{i}]")
+    for i, alternative in enumerate(payload["alternatives"]):
+        if not isinstance(alternative, dict):
+            raise ValueError(f"/ltl/result alternatives[{i}] must be an object")
+        check_keys(alternative, ALTERNATIVE_KEYS, f"/ltl/result alternatives[{i}]")
     if not all(isinstance(name, str) for name in payload["landmarks"]):
         raise ValueError("/ltl/result landmarks must be a list of names")
     if (payload["error"] is None) == (payload["postfix"] is None):
@@ -227,6 +278,52 @@ def canonical_mentions(text: str, matcher: LandmarkMatcher, names: Mapping[str, 
     return " ".join(out + ws[position:])
 
 
+_PLACE_CUES = frozenset("""to at visit reach avoid over via through from past near towards toward
+between and or then leave enter into onto by around""".split())
+_SENTENCE_WORDS = frozenset("""i please then go fly drone robot okay ok now first next finally
+after before and or never do dont avoid visit""".split())
+
+
+def unknown_places(text: str, matcher: LandmarkMatcher) -> list[str]:
+    """Capitalised names the instruction sends the drone to (after "to", "visit", "avoid",
+    "via", ... and an optional "the") that are no known landmark: "go to Kiasma" on a map
+    without it. Lower-case words are never taken for names (they may be plain words)."""
+    cased = cased_words(text)
+    lower = [w.lower() for w in cased]
+    taken = [False] * len(cased)
+    for m in matcher.find(words(text)):
+        taken[m.start:m.end] = [True] * (m.end - m.start)
+    found, i = [], 1
+    while i < len(cased):
+        before = lower[i - 1] if lower[i - 1] != "the" or i < 2 else lower[i - 2]
+        if not taken[i] and cased[i][0].isupper() and before in _PLACE_CUES \
+                and lower[i] not in _SENTENCE_WORDS:
+            j = i
+            while j < len(cased) and not taken[j] and cased[j][0].isupper():
+                j += 1
+            found.append(" ".join(cased[i:j]))
+            i = j
+        else:
+            i += 1
+    return found
+
+
+def closest_landmarks(phrase: str, names: Mapping[str, Sequence[str]], k: int = 3) -> list[str]:
+    """The k landmark names nearest a phrase: by the smallest typo distance, relative to
+    length, between any of their names (or name words) and any run of up to three of the
+    phrase's words."""
+    ws = [w for w in words(phrase) if len(w) > 2 and w not in _SENTENCE_WORDS | _PLACE_CUES]
+    queries = {"".join(ws[i:j]) for i in range(len(ws)) for j in range(i + 1, min(len(ws), i + 3)
+                                                                          + 1)}
+    def distance(variants: Sequence[str]) -> float:
+        keys = {"".join(words(v)) for v in variants} | {w for v in variants for w in words(v)
+                                                         if len(w) > 3}
+        return min((osa_distance(q, key) / max(len(q), len(key)) for key in keys
+                    for q in queries if key), default=1.0)
+    ranked = sorted(names.items(), key=lambda item: (distance(item[1]), item[1][0]))
+    return [variants[0] for _, variants in ranked[:k]]
+
+
 def mentioned_landmarks(text: str, matcher: LandmarkMatcher) -> list[str]:
     """Propositions of the landmarks the text names (any case, articles, small typos, partial
     names), in order of first mention."""
@@ -251,9 +348,11 @@ class InstructionService:
             raise ValueError("an InstructionService needs a parser or the reason it has none")
         if not 1 <= max_chars <= MAX_INSTRUCTION_CHARS:
             raise ValueError(f"max_chars must be in 1..{MAX_INSTRUCTION_CHARS}, got {max_chars}")
-        self.parser = parser
-        self.names = {p: names[0] for p, names in landmarks.items() if names}
+        self.landmarks = {p: list(names) for p, names in landmarks.items() if names}
+        self.names = {p: names[0] for p, names in self.landmarks.items()}
         self.matcher = LandmarkMatcher(landmarks)
+        self.general = bool(getattr(parser, "is_general", False))
+        self.parser = parser.with_landmarks(landmarks) if self.general else parser
         self.parser_names = {p: names[0] for p, names in
                              (parser_landmarks(parser) if parser is not None else {}).items()
                              if names}
@@ -283,8 +382,18 @@ class InstructionService:
         except Exception as exc:  # whatever stops a model loading is reported, never fatal
             return cls.unavailable(f"model {model_dir} failed to load: {exc}")
         known = environment_landmarks(environment) if environment is not None else {}
-        return cls(parser, merge_landmarks(known, parser_landmarks(parser)), beam=beam,
-                   max_chars=max_chars)
+        if getattr(parser, "is_general", False):
+            if environment is None:
+                return cls.unavailable(f"{model_dir} is a general parser: it needs an "
+                                       "environment whose landmarks it grounds")
+            return cls(parser, known, beam=beam, max_chars=max_chars)
+        own = parser_landmarks(parser)
+        if environment is not None and not set(own) <= set(known):
+            trained = getattr(parser, "info", {}).get("environment", "another map")
+            return cls.unavailable(
+                f"model {model_dir} was trained for {trained!r}, whose landmarks "
+                f"{environment.name!r} lacks; use models/{GENERAL_MODEL} for this map")
+        return cls(parser, merge_landmarks(known, own), beam=beam, max_chars=max_chars)
 
     def next_id(self) -> str:
         """The id of the next instruction that brings none ("instr-<n>"; thread-safe)."""
@@ -316,15 +425,31 @@ class InstructionService:
         text = check_text(instruction.text, self.max_chars)
         if self.parser is None:
             raise InstructionError(self.load_error or "no model loaded")
-        if not mentioned_landmarks(text, self.matcher):
-            known = ", ".join(sorted(self.names.values()))
-            raise InstructionError(f"no known landmark mentioned (known landmarks: {known})")
+        mentioned = mentioned_landmarks(text, self.matcher)
+        unknown = unknown_places(text, self.matcher)
+        if unknown or not mentioned:
+            raise InstructionError(self._unknown_message(text, unknown))
+        slots = getattr(getattr(self.parser, "vocab", None), "slots", 0)
+        if self.general and len(mentioned) > slots:
+            raise InstructionError(f"too many landmarks: {len(mentioned)} named, at most "
+                                   f"{slots} in one instruction")
+        words_in = text if self.general else canonical_mentions(text, self.matcher,
+                                                                self.parser_names)
         try:
-            candidates = self.parser.parse(canonical_mentions(text, self.matcher,
-                                                              self.parser_names),
-                                           **self._parse_options)
+            candidates = self.parser.parse(words_in, **self._parse_options)
         except Exception as exc:  # a parser bug must cost one answer, not the node
             raise InstructionError(f"the parser failed on this instruction: {exc!r}") from exc
         if not candidates:
             raise InstructionError("the parser found no formula for this instruction")
         return parse_result(instruction.id, instruction.text, candidates, self.names)
+
+    def _unknown_message(self, text: str, unknown: Sequence[str]) -> str:
+        """Which name is unknown and the landmarks nearest it (or, with no name to go by, the
+        landmarks nearest the whole instruction)."""
+        if unknown:
+            closest = ", ".join(closest_landmarks(unknown[0], self.landmarks))
+            return (f"unknown landmark {unknown[0]!r}: no landmark of this map is called that "
+                    f"(closest: {closest})")
+        closest = ", ".join(closest_landmarks(text, self.landmarks))
+        return (f"no known landmark mentioned (closest: {closest}; known landmarks: "
+                f"{', '.join(sorted(self.names.values()))})")

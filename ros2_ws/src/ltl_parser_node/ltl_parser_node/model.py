@@ -18,6 +18,7 @@ prefix is one formula. Every output is therefore well formed. Beam search keeps 
 """
 from __future__ import annotations
 
+import copy
 import json
 from dataclasses import asdict, dataclass, field
 from functools import lru_cache
@@ -31,7 +32,8 @@ from threadpoolctl import threadpool_limits
 from torch import nn
 
 from ltl_planner_node import ltl
-from ltl_parser_node.text import LANDMARK_TOKEN, EncodedText, LandmarkMatcher, encode_text
+from ltl_parser_node.text import LANDMARK_TOKEN, TEXT_FORMS, EncodedText, LandmarkMatcher, \
+    encode_text
 from ltl_parser_node.weights import ModelFileError, checked_sizes, load_network, read_model_json
 
 PAD, UNK = "<pad>", "<unk>"
@@ -40,7 +42,15 @@ OPERATOR_TOKENS = ("!", "F", "G", "&", "|", "U")
 """Default output operators: all of ltl.OPERATORS but X. The reward trace has one state per
 landmark while a flown path has one per cell, so "next" means different things in training and
 in flight; X only lets the parser fit trajectories spuriously ("at_goal X X X F")."""
+GENERAL_OPERATORS = ("!", "X", "F", "G", "&", "|", "U")
+"""The general parser's operators: all of ltl.OPERATORS. Its training rewards parses on
+pattern trajectories whose states are landmark visits, where "next" (prompt reactions, bound
+delays) is meant and measured; the paper's city rows never reward an X the planner's cell paths
+would read differently."""
 MODEL_FILE, CONFIG_FILE, VOCAB_FILE = "model.safetensors", "config.json", "vocab.json"
+SLOT_FORMAT = "<lm{}>"
+"""Output token of the general parser's k-th landmark slot (1-based): the k-th distinct
+landmark the instruction names, grounded to the environment's proposition at decode time."""
 
 
 @dataclass(frozen=True)
@@ -84,21 +94,39 @@ MODEL_LIMITS: dict[str, tuple[type, float, float]] = {
 made, and its sizes would only cost memory (max_tokens: the planner's largest formula)."""
 
 
+GENERAL_CONFIG = ModelConfig(word_dim=64, encoder_state=64, decoder_hidden=128, token_dim=16,
+                             history=6, depth_dim=12, remaining_dim=6, max_remaining=6,
+                             max_depth=24, max_tokens=64, dropout=0.1)
+"""The general parser's sizes: larger than the paper's, to read every pattern family (a
+strictly ordered visit of five landmarks is 62 tokens) over any map's names."""
+
+
 @dataclass
 class Vocabulary:
-    """Input words, output tokens (<eos>, operators, the environment's propositions), and the
-    landmark names the matcher reads ({proposition: [name, alias, ...]})."""
+    """Input words, output tokens (<eos>, operators, then the environment's propositions, or
+    for a general parser `slots` landmark slots) and the landmark names the matcher reads
+    ({proposition: [name, alias, ...]}; none for a general parser, which is given the
+    environment's names when it parses). ``text_form`` names how the words between mentions
+    are read (`text.TEXT_FORMS`)."""
 
     words: list[str]
     landmarks: dict[str, list[str]]
     operators: tuple[str, ...] = OPERATOR_TOKENS
+    slots: int = 0
+    text_form: str = "avoid"
     outputs: list[str] = field(init=False)
 
     def __post_init__(self) -> None:
         unknown = set(self.operators) - set(ltl.OPERATORS)
         if unknown:
             raise ValueError(f"unknown operator(s) {sorted(unknown)}")
-        self.outputs = [EOS, *self.operators, *self.landmarks]
+        if self.slots and self.landmarks:
+            raise ValueError("a general vocabulary has slots, not an environment's landmarks")
+        if self.text_form not in TEXT_FORMS:
+            raise ValueError(f"unknown text form {self.text_form!r}")
+        landmark_outputs = ([SLOT_FORMAT.format(k + 1) for k in range(self.slots)]
+                            if self.slots else list(self.landmarks))
+        self.outputs = [EOS, *self.operators, *landmark_outputs]
         self.word_index = {w: i for i, w in enumerate(self.words)}
         self.output_index = {t: i for i, t in enumerate(self.outputs)}
         self.first_proposition = 1 + len(self.operators)
@@ -116,13 +144,29 @@ class Vocabulary:
         kept = sorted(w for w, c in counts.items() if c >= min_count and w != LANDMARK_TOKEN)
         return cls([PAD, UNK, LANDMARK_TOKEN, *kept], {p: list(v) for p, v in landmarks.items()})
 
+    @classmethod
+    def general(cls, encoded: Iterable[EncodedText], slots: int, min_count: int = 2,
+                operators: tuple[str, ...] = GENERAL_OPERATORS) -> "Vocabulary":
+        """A general parser's vocabulary: the words of instructions already encoded with
+        their own maps' matchers, kept when seen min_count times."""
+        counts: dict[str, int] = {}
+        for enc in encoded:
+            for w in enc.tokens:
+                counts[w] = counts.get(w, 0) + 1
+        kept = sorted(w for w, c in counts.items() if c >= min_count and w != LANDMARK_TOKEN)
+        return cls([PAD, UNK, LANDMARK_TOKEN, *kept], {}, operators, slots, "canonical")
+
+    @property
+    def is_general(self) -> bool:
+        return self.slots > 0
     @property
     def propositions(self) -> list[str]:
         return self.outputs[self.first_proposition:]
 
     def to_json(self) -> dict:
         return {"words": self.words, "landmarks": self.landmarks,
-                "operators": list(self.operators), "outputs": self.outputs}
+                "operators": list(self.operators), "slots": self.slots,
+                "text_form": self.text_form, "outputs": self.outputs}
 
     @classmethod
     def from_json(cls, payload: dict) -> "Vocabulary":
@@ -137,7 +181,8 @@ class Vocabulary:
             raise ValueError("vocab.json must hold \"words\" (a list of text), \"landmarks\" "
                              "({proposition: [name, ...]}) and optionally \"operators\"")
         vocab = cls(list(payload["words"]), {p: list(v) for p, v in payload["landmarks"].items()},
-                    tuple(payload.get("operators", OPERATOR_TOKENS)))
+                    tuple(payload.get("operators", OPERATOR_TOKENS)),
+                    int(payload.get("slots", 0)), str(payload.get("text_form", "avoid")))
         if payload.get("outputs", vocab.outputs) != vocab.outputs:
             raise ValueError("vocab.json: output tokens do not match its landmarks")
         return vocab
@@ -153,6 +198,8 @@ class EncodedInput:
     flags: torch.Tensor  # (T, 2)
     mentions: torch.Tensor  # (P, T) float
     positions: dict[int, list[int]]  # output id of a proposition -> its mention positions
+    grounding: dict[int, str]  # output id of a landmark token -> its proposition
+    output_mask: np.ndarray  # (V,) bool: landmark slots past the mentioned ones are off
 
 
 @dataclass
@@ -317,7 +364,10 @@ class SemanticParser:
         self.info = dict(info or {})
         self._bos = len(vocab.outputs)
         self._eos = vocab.output_index[EOS]
-        kinds = [ltl.token_kind(t) if t != EOS else None for t in vocab.outputs]
+        self.matcher = vocab.matcher
+        first = vocab.first_proposition
+        kinds = [None if t == EOS else ltl.OPERAND if i >= first else ltl.token_kind(t)
+                 for i, t in enumerate(vocab.outputs)]
         self._kinds = kinds
         self._change = [0 if k is None else {ltl.OPERAND: 1, ltl.UNARY_OP: 0, ltl.BINARY_OP: -1}[k]
                         for k in kinds]
@@ -326,22 +376,47 @@ class SemanticParser:
 
     # ------------------------------------------------------------------ input and grammar
 
-    def encode_input(self, text: str) -> EncodedInput:
-        """Normalise the text, find landmark mentions, and build the network's input tensors."""
-        enc = encode_text(text, self.vocab.matcher)
+    @property
+    def is_general(self) -> bool:
+        return self.vocab.is_general
+
+    def with_landmarks(self, landmarks: Mapping[str, Sequence[str]]) -> "SemanticParser":
+        """This parser reading an environment's landmark names: a general parser grounds its
+        slots to them (the network is shared, not copied); a city parser keeps its own."""
+        if not self.is_general:
+            return self
+        bound = copy.copy(self)
+        bound.matcher = LandmarkMatcher(landmarks)
+        return bound
+
+    def encode_input(self, text: str, matcher: LandmarkMatcher | None = None) -> EncodedInput:
+        """Normalise the text, find landmark mentions (with ``matcher``, else the parser's
+        own), and build the network's input tensors. A general parser's k-th slot is the k-th
+        distinct landmark mentioned; mentions past its slots are left out."""
+        enc = encode_text(text, matcher or self.matcher, self.vocab.text_form)
         tokens = enc.tokens or (PAD,)
         ids = torch.tensor([self.vocab.word_index.get(w, 1) for w in tokens], dtype=torch.long)
         flags = torch.tensor([[float(p is not None), float(x)]
                               for p, x in zip(enc.landmarks, enc.inexact)] or [[0.0, 0.0]])
         first = self.vocab.first_proposition
+        mask = np.ones(len(self.vocab.outputs), dtype=bool)
+        if self.is_general:
+            order = enc.mentioned[:self.vocab.slots]
+            output_of = {p: first + k for k, p in enumerate(order)}
+            mask[first + len(order):] = False
+        else:
+            output_of = {p: self.vocab.output_index[p] for p in enc.mentioned
+                         if p in self.vocab.output_index}
+        grounding = ({out: p for p, out in output_of.items()} if self.is_general
+                     else dict(zip(range(first, len(self.vocab.outputs)),
+                                   self.vocab.propositions)))
         mentions = torch.zeros(len(self.vocab.propositions), len(tokens))
         positions: dict[int, list[int]] = {}
         for i, prop in enumerate(enc.landmarks):
-            if prop is not None and prop in self.vocab.output_index:
-                out = self.vocab.output_index[prop]
-                mentions[out - first, i] = 1.0
-                positions.setdefault(out, []).append(i)
-        return EncodedInput(enc, ids, flags, mentions, positions)
+            if prop in output_of:
+                mentions[output_of[prop] - first, i] = 1.0
+                positions.setdefault(output_of[prop], []).append(i)
+        return EncodedInput(enc, ids, flags, mentions, positions, grounding, mask)
 
     def _allowed_uncached(self, depth: int, length: int) -> torch.Tensor:
         kinds = ltl.allowed_kinds(depth, self.config.max_tokens - length)
@@ -374,10 +449,21 @@ class SemanticParser:
                 torch.tensor([s.copy_position if s.copy_position >= 0 else t for s in states],
                              dtype=torch.long),
                 emitted,
-                torch.stack([self._allowed(s.depth, len(s.tokens)) for s in states]))
+                torch.stack([self._allowed(s.depth, len(s.tokens)) for s in states])
+                & torch.from_numpy(inp.output_mask))
 
-    def token_ids(self, postfix: str) -> list[int]:
-        return [self.vocab.output_index[t] for t in postfix.split()]
+    def token_ids(self, postfix: str, inp: EncodedInput) -> list[int]:
+        """Output ids of a (grounded) postfix formula for this input; KeyError for a
+        proposition the parser cannot output here."""
+        if not self.is_general:
+            return [self.vocab.output_index[t] for t in postfix.split()]
+        slot = {p: out for out, p in inp.grounding.items()}
+        return [slot[t] if ltl.is_proposition(t) else self.vocab.output_index[t]
+                for t in postfix.split()]
+
+    def grounded(self, tokens: Sequence[int], inp: EncodedInput) -> str:
+        """The postfix formula of output ids, landmark tokens as the input's propositions."""
+        return " ".join(inp.grounding.get(t) or self.vocab.outputs[t] for t in tokens)
 
     # ------------------------------------------------------------------ scoring and search
 
@@ -402,7 +488,7 @@ class SemanticParser:
         picked = lp.gather(1, torch.tensor(targets).unsqueeze(1)).squeeze(1)
         return torch.zeros(len(sequences)).index_add(0, torch.tensor(owner), picked)
 
-    def _numpy_step_inputs(self, states: Sequence[DecoderState], t: int):
+    def _numpy_step_inputs(self, states: Sequence[DecoderState], t: int, mask: np.ndarray):
         """NumPy batch inputs for `StepScorer` after each given prefix."""
         k, first = self.config.history, self.vocab.first_proposition
         history = np.array([([self._bos] * k + list(s.tokens))[-k:] for s in states])
@@ -412,7 +498,8 @@ class SemanticParser:
                 emitted[row, tok - first] = 1.0
         return (history, np.array([s.depth for s in states]),
                 np.array([s.copy_position if s.copy_position >= 0 else t for s in states]),
-                emitted, np.stack([self._allowed_array(s.depth, len(s.tokens)) for s in states]))
+                emitted, np.stack([self._allowed_array(s.depth, len(s.tokens)) for s in states])
+                & mask)
 
     def beam_search(self, inp: EncodedInput, beam: int = 20, epsilon: float = 0.0,
                     rng: np.random.Generator | None = None) -> list[Candidate]:
@@ -423,11 +510,13 @@ class SemanticParser:
             scorer = StepScorer(self.network, self.network.encode(inp.word_ids, inp.flags),
                                 inp.mentions)
         t = inp.word_ids.shape[0]
+        if not inp.output_mask[self.vocab.first_proposition:].any():
+            return []  # a general parser with no landmark named has nothing to say
         alive: list[tuple[float, DecoderState]] = [(0.0, DecoderState())]
         finished: list[tuple[float, tuple[int, ...]]] = []
         for _ in range(self.config.max_tokens + 1):
             prefixes = [s for _, s in alive]
-            lp = scorer(*self._numpy_step_inputs(prefixes, t))
+            lp = scorer(*self._numpy_step_inputs(prefixes, t, inp.output_mask))
             total = np.array([score for score, _ in alive])[:, None] + lp
             picks = _select(total.ravel(), beam, epsilon, rng)
             width = total.shape[1]
@@ -444,8 +533,7 @@ class SemanticParser:
             if not alive or (len(finished) >= beam
                              and finished[beam - 1][0] >= max(s for s, _ in alive)):
                 break
-        return [Candidate(" ".join(self.vocab.outputs[t] for t in toks), score)
-                for score, toks in finished[:beam]]
+        return [Candidate(self.grounded(toks, inp), score) for score, toks in finished[:beam]]
 
     def parse(self, text: str, beam: int = 20) -> list[Candidate]:
         """The n-best formulas for an instruction, best first, all well formed and each meaning
@@ -457,7 +545,7 @@ class SemanticParser:
 
     def mentions(self, text: str) -> list[str]:
         """Propositions of the landmarks the instruction names, in order of first mention."""
-        return encode_text(text, self.vocab.matcher).mentioned
+        return encode_text(text, self.matcher, self.vocab.text_form).mentioned
 
     # ------------------------------------------------------------------ files
 

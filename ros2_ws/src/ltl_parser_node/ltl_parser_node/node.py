@@ -16,8 +16,7 @@ from std_msgs.msg import String
 
 from ltl_parser_node.interfaces import (DEFAULT_BEAM, INSTRUCTION_TOPIC, MAX_INSTRUCTION_CHARS,
                                         RESULT_TOPIC, TASK_TOPIC, InstructionService,
-                                        result_to_json)
-from ltl_parser_node.locations import models_dir
+                                        model_dir_for, result_to_json)
 from osm_map_server.locations import FolderNotFound
 from osm_map_server.ros_node import (BURST_DEPTH, DISCOVERY_GRACE, BoundedWorker, guarded,
                                      one_line, parameter, run_node, wait_for_subscribers)
@@ -38,7 +37,7 @@ def load_service(environment: str, model_dir: str, beam: int,
         return InstructionService.unavailable(
             f"environment {environment!r} failed to load: {exc}"), None
     try:
-        directory = Path(model_dir) if model_dir else models_dir() / env.name
+        directory = Path(model_dir) if model_dir else model_dir_for(env.name)
     except FolderNotFound as exc:
         return InstructionService.unavailable(f"no model for {env.name!r}: {exc}"), None
     return InstructionService.load(directory, env, beam=beam, max_chars=max_chars), directory

@@ -46,13 +46,17 @@ _ABBREVIATIONS = {"street": "st", "avenue": "ave", "road": "rd", "saint": "st",
 """Spellings that name the same thing, reduced to one form so "36th Street" reads "36th St"."""
 
 
+def cased_words(text: str) -> list[str]:
+    """The ASCII words of `words`, in their original case."""
+    ascii_text = unicodedata.normalize("NFKD", text).encode("ascii", "ignore").decode()
+    return re.findall(r"[A-Za-z0-9]+|&", re.sub(r"['\u2019`]", "", ascii_text))
+
+
 def words(text: str) -> list[str]:
     """Lower-case ASCII words; apostrophes vanish ("Toscanini's" -> "toscaninis"), other
     punctuation separates ("Busch-Reisinger" -> "busch", "reisinger") except "&", which is the
     word "and"; common abbreviations are expanded to one form ("street" -> "st")."""
-    ascii_text = unicodedata.normalize("NFKD", text).encode("ascii", "ignore").decode()
-    ascii_text = re.sub(r"['\u2019`]", "", ascii_text.lower())
-    return [_ABBREVIATIONS.get(w, w) for w in re.findall(r"[a-z0-9]+|&", ascii_text)]
+    return [_ABBREVIATIONS.get(w.lower(), w.lower()) for w in cased_words(text)]
 
 
 _AVOID_VERBS = ("avoid", "avoids", "avoiding", "avoided", "bypass", "bypasses", "bypassing",
@@ -91,6 +95,132 @@ def canonical_avoid(ws: Sequence[str]) -> list[str]:
             out.append(ws[i])
             i += 1
     return out
+
+
+_NUMBERS = {w: str(i) for i, w in enumerate(
+    "zero one two three four five six seven eight nine ten eleven twelve".split())}
+_ORDINAL_DIGITS = {f"{i}{suffix}": str(i) for i in range(1, 21) for suffix in ("st", "nd", "rd",
+                                                                              "th")}
+_DONT_GENERAL = _DONT + ("cannot", "can not", "cant", "must not", "mustnt", "must never",
+                         "should not", "shouldnt", "should never", "may not", "do not ever",
+                         "dont ever", "never ever", "are not allowed to", "is not allowed to",
+                         "not allowed to", "are forbidden to", "is forbidden to", "you cant",
+                         "you cannot", "you must not", "you should not", "you may not")
+_PASSIVE_AVOID = tuple(f"{be} {what}" for be in ("must be", "should be", "is to be", "are to be",
+                                                  "has to be", "have to be", "needs to be",
+                                                  "need to be", "is", "are", "will be")
+                       for what in ("avoided", "off limits", "forbidden", "prohibited",
+                                    "banned", "out of bounds", "not allowed", "avoided at all times",
+                                    "never visited", "not visited", "never entered",
+                                    "not entered")) + tuple(
+    f"{modal} {neg} be {verb}" for modal in ("must", "should", "can", "may", "will", "is to")
+    for neg in ("not", "never") for verb in ("visited", "entered", "reached", "approached",
+                                             "touched", "crossed"))
+_CANONICAL: dict[str, str] = {
+    **{p: "avoid" for p in (*_AVOID_VERBS, *_KEEP_AWAY, *_PASSIVE_AVOID,
+                            *(f"{d} {e}" for d in _DONT_GENERAL for e in _ENTRY_VERBS),
+                            "steer clear of", "stay clear of", "keep clear of", "keep out of",
+                            "stay out of", "keep off", "stay off")},
+    **{p: "go" for p in ("fly", "flies", "flying", "flew", "flown", "head", "heads", "heading",
+                         "headed", "head over", "travel", "travels", "traveling",
+                         "travelling", "traveled", "travelled", "move", "moves", "moving",
+                         "proceed", "proceeds", "proceeding", "navigate", "navigates",
+                         "navigating", "walk", "walking", "drive", "driving", "goes", "going",
+                         "went", "make your way", "make way", "find your way", "journey",
+                         "advance", "cruise", "hurry", "rush", "come", "comes", "coming")},
+    **{p: "visit" for p in ("visits", "visiting", "visited", "reach", "reaches", "reaching",
+                            "reached", "arrive at", "arrives at", "arriving at", "arrive in",
+                            "get to", "gets to", "getting to", "make it to", "stop by",
+                            "drop by", "swing by", "call at", "check out", "go see",
+                            "tour", "explore", "inspect", "pay a visit to", "go visit", "go and visit",
+                            "stop in at", "pop by", "drop in at", "a visit to", "visit to")},
+    **{p: "then" for p in ("and then", "after that", "afterwards", "afterward", "after this",
+                           "subsequently", "thereafter", "later on", "and later", "once done",
+                           "when done", "once finished", "when finished", "and after that")},
+    **{p: "repeatedly" for p in ("forever", "indefinitely", "infinitely often",
+                                 "infinitely many times", "infinitely", "endlessly",
+                                 "perpetually", "over and over", "over and over again",
+                                 "again and again", "continuously", "continually",
+                                 "constantly", "repeatedly", "without end", "nonstop",
+                                 "non stop", "all the time", "periodically", "regularly",
+                                 "time and again", "ceaselessly", "on repeat", "in a loop",
+                                 "on a loop", "round and round", "endless", "infinite times")},
+    **{p: "patrol" for p in ("patrols", "patrolling", "patrolled", "back and forth",
+                             "to and fro", "back and forward")},
+    **{p: "stay" for p in ("stays", "staying", "remain", "remains", "remaining", "wait",
+                           "waits", "waiting", "linger", "lingering", "hover", "hovering",
+                           "loiter", "loitering", "hang around", "hold position",
+                           "hold your position", "keep your position")},
+    **{p: "until" for p in ("till", "til", "untill", "up until", "up till", "until after")},
+    **{p: "before" for p in ("prior to", "ahead of", "earlier than", "sooner than",
+                             "beforehand")},
+    **{p: "whenever" for p in ("every time", "each time", "any time", "anytime",
+                               "each and every time", "every single time", "whenever")},
+    **{p: "immediately" for p in ("right away", "straight away", "straightaway", "directly",
+                                  "at once", "promptly", "instantly", "without delay",
+                                  "immediately")},
+    **{p: "immediately after" for p in ("right after", "straight after", "just after",
+                                        "directly after", "immediately after")},
+    **{p: "anyorder" for p in ("in any order", "in whatever order", "in no particular order",
+                               "in any sequence", "order does not matter",
+                               "the order does not matter", "order doesnt matter",
+                               "the order doesnt matter", "regardless of order",
+                               "regardless of the order", "in random order",
+                               "no matter the order", "whichever order", "in an arbitrary order",
+                               "in arbitrary order", "any order")},
+    **{p: "inorder" for p in ("in this order", "in that order", "in the given order",
+                              "in the order given", "in order", "in sequence", "sequentially",
+                              "one after another", "one after the other", "in the same order",
+                              "in the order listed", "in the listed order", "respectively",
+                              "in this sequence", "in that sequence", "in the exact order",
+                              "in this exact order", "in that exact order")},
+    **{p: "atmost" for p in ("at most", "at the most", "no more than", "not more than",
+                             "no greater than", "up to", "a maximum of", "maximum of",
+                             "maximum", "max", "not exceeding", "no more often than")},
+    **{p: "atleast" for p in ("at least", "at the least", "no less than", "not less than",
+                              "no fewer than", "not fewer than", "a minimum of", "minimum of",
+                              "minimum", "min")},
+    **{p: "morethan" for p in ("more than", "more often than", "in excess of")},
+    **{p: "lessthan" for p in ("less than", "fewer than", "less often than")},
+    **{p: "exactly" for p in ("precisely", "exactly", "strictly", "no more and no less",
+                              "no more no less", "no less and no more")},
+    **{p: "2 times" for p in ("twice", "two times")},
+    **{p: "3 times" for p in ("thrice", "three times")},
+    **{p: "1 times" for p in ("one time", "a single time", "only one time", "a single visit")},
+    **{p: "or" for p in ("or else", "alternatively")},
+    **{p: "times" for p in ("time", "occasions")},
+}
+"""The general parser's canonical words: phrases that mean one thing (ways of saying "keep
+away from", "go", "visit", "then", "forever", "at most" ...) each become one word, so that an
+instruction worded as no training row was still reads as a known one. Written from English
+usage, never from an evaluation set. "fly over X" stays an avoid phrase (it is read before
+"over" alone, longest phrase first)."""
+_CANONICAL_TABLE = {tuple(words(k)): tuple(words(v)) for k, v in _CANONICAL.items()}
+_LONGEST_CANONICAL = max(map(len, _CANONICAL_TABLE))
+
+
+def canonical_words(ws: Sequence[str]) -> list[str]:
+    """Number words as digits ("three" -> "3", "2nd" -> "2"), then every `_CANONICAL` phrase
+    (longest first) as its canonical word(s)."""
+    ws = [_NUMBERS.get(w, _ORDINAL_DIGITS.get(w, w)) for w in ws]
+    out: list[str] = []
+    i = 0
+    while i < len(ws):
+        for n in range(min(_LONGEST_CANONICAL, len(ws) - i), 0, -1):
+            hit = _CANONICAL_TABLE.get(tuple(ws[i:i + n]))
+            if hit is not None:
+                out.extend(hit)
+                i += n
+                break
+        else:
+            out.append(ws[i])
+            i += 1
+    return out
+
+
+TEXT_FORMS = {"avoid": canonical_avoid, "canonical": canonical_words}
+"""How a model reads the words between mentions: the city models' "avoid" (only ways of saying
+"keep away from" are merged) or the general model's "canonical"."""
 
 
 def allowed_edits(key: str) -> int:
@@ -242,9 +372,10 @@ class EncodedText:
         return list(dict.fromkeys(p for p in self.landmarks if p is not None))
 
 
-def encode_text(text: str, matcher: LandmarkMatcher) -> EncodedText:
+def encode_text(text: str, matcher: LandmarkMatcher, form: str = "avoid") -> EncodedText:
     """Normalise an instruction, replace landmark mentions by placeholders and the words between
-    them by their canonical form (`canonical_avoid`)."""
+    them by their canonical form (`TEXT_FORMS[form]`)."""
+    canonical = TEXT_FORMS[form]
     ws = words(text)
     tokens: list[str] = []
     landmarks: list[str | None] = []
@@ -252,7 +383,7 @@ def encode_text(text: str, matcher: LandmarkMatcher) -> EncodedText:
     position = 0
 
     def ordinary(between: Sequence[str]) -> None:
-        plain = canonical_avoid(between)
+        plain = canonical(between)
         tokens.extend(plain)
         landmarks.extend([None] * len(plain))
         inexact.extend([False] * len(plain))

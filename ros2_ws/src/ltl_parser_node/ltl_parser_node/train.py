@@ -28,6 +28,7 @@ Model selection uses dev goal accuracy computed by planning, never an LTL label.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import itertools
 import json
 import math
@@ -74,6 +75,7 @@ class TrainConfig:
     signals: tuple[str, ...] = DEFAULT_SIGNALS
     seed: int = 0
     max_minutes: float = 9.0
+    word_dropout: float = 0.0
 
 
 @dataclass
@@ -197,7 +199,10 @@ def seed_everything(seed: int) -> None:
 
 
 class Trainer:
-    """The training loop for one city; state is checkpointed after every epoch."""
+    """The training loop for one city; state is checkpointed after every epoch. The time
+    budget (max_minutes) is read on ``clock``: wall-clock time here."""
+
+    clock = staticmethod(time.monotonic)
 
     def __init__(self, task: CityTask, train: list[Example], dev: list[Example],
                  config: TrainConfig, model_config: ModelConfig | None = None):
@@ -225,16 +230,17 @@ class Trainer:
     def example_loss(self, index: int) -> tuple[torch.Tensor | None, bool, bool]:
         """Loss for one example, whether its best beam candidate is rewarded, and whether any
         candidate is."""
-        inp, example, net = self.inputs[index], self.train[index], self.parser.network
+        inp, net = self.inputs[index], self.parser.network
         net.eval()
         with torch.no_grad():
             beam = self.parser.beam_search(inp, self.config.beam, self.config.epsilon, self.rng)
         postfixes = [c.postfix for c in beam]
         if "proposals" in self.config.signals:
             postfixes += self.proposed[index]
-        rewards = {p: self.rewarder(index, example, p, self.mentioned[index]) for p in postfixes}
+        rewards = {p: self.reward(index, p) for p in postfixes}
         best_rewarded = bool(beam) and rewards[beam[0].postfix] > 0
         found = {p: r for p, r in rewards.items() if r > 0}
+        found.update(self.targets(index))
         if self.config.memory:
             self.memory.setdefault(index, {}).update(found)
             found = dict(self.memory[index])
@@ -242,10 +248,41 @@ class Trainer:
             return None, best_rewarded, False
         net.train()
         postfixes = sorted(found)
-        log_p = self.parser.sequence_log_probs(inp, [self.parser.token_ids(p) for p in postfixes])
+        log_p = self.parser.sequence_log_probs(self._dropped(inp),
+                                               [self.parser.token_ids(p, inp) for p in postfixes])
         log_r = torch.tensor([math.log(found[p]) for p in postfixes])
         weights = torch.softmax(self.config.beta * log_p.detach() + log_r, dim=0)
         return -(weights * log_p).sum(), best_rewarded, True
+
+    def reward(self, index: int, postfix: str) -> float:
+        """The weak-signal reward of a formula for training example ``index``."""
+        return self.rewarder(index, self.train[index], postfix, self.mentioned[index])
+
+    def targets(self, index: int) -> dict[str, float]:
+        """Formulas rewarded whatever the search found (none: trajectories only)."""
+        return {}
+
+    def _dropped(self, inp: EncodedInput) -> EncodedInput:
+        """The input with each word replaced by the unknown word with probability
+        word_dropout, so that the parser learns to read past words it never saw."""
+        p = self.config.word_dropout
+        if p <= 0.0:
+            return inp
+        drop = torch.from_numpy(self.rng.random(len(inp.word_ids)) < p) & (inp.flags[:, 0] == 0)
+        return dataclasses.replace(inp, word_ids=torch.where(drop, torch.ones_like(
+            inp.word_ids), inp.word_ids))
+
+    def validate(self) -> dict:
+        """Dev figures for model selection: goal accuracy (by planning), edit distance, and
+        the mean dev reward that breaks ties."""
+        dev = evaluate(self.parser, self.task.data, self.dev, self.task.env)
+        dev["reward"] = self.dev_reward()
+        return dev
+
+    @staticmethod
+    def selection_key(dev: dict) -> tuple[float, ...]:
+        """What model selection maximises: dev goal accuracy, then the dev reward."""
+        return dev["goal_accuracy"], dev.get("reward", 0.0)
 
     def dev_reward(self) -> float:
         """Mean weak-signal reward of the top parse over the dev split: no label, and the
@@ -285,7 +322,7 @@ class Trainer:
             bar.set_postfix(loss=f"{total_loss / max(1, start // self.config.batch_size + 1):.3f}",
                             reward=f"{rewarded_top / n:.2f}",
                             dev=f"{self.best['goal_accuracy']:.3f}" if self.best else "-")
-            if time.monotonic() > deadline:
+            if self.clock() > deadline:
                 break
         return {"loss": total_loss / max(1, math.ceil(n / self.config.batch_size)),
                 "reward_rate": rewarded_top / max(1, n), "found_rate": rewarded_any / max(1, n),
@@ -295,17 +332,14 @@ class Trainer:
 
     def fit(self, out: Path, started: float) -> dict:
         deadline = started + 60.0 * self.config.max_minutes
-        while self.epoch < self.config.epochs and time.monotonic() < deadline:
+        while self.epoch < self.config.epochs and self.clock() < deadline:
             stats = self.run_epoch(deadline)
             self.epoch += 1
-            dev = evaluate(self.parser, self.task.data, self.dev, self.task.env)
-            dev["reward"] = self.dev_reward()
-            stats.update(epoch=self.epoch, dev_goal_accuracy=dev["goal_accuracy"],
-                         dev_edit_distance=dev["edit_distance"], dev_reward=dev["reward"],
-                         minutes=(time.monotonic() - started) / 60.0)
+            dev = self.validate()
+            stats.update(epoch=self.epoch, minutes=(self.clock() - started) / 60.0,
+                         **{f"dev_{k}": v for k, v in dev.items() if isinstance(v, float)})
             self.history.append(stats)
-            if self.best is None or (dev["goal_accuracy"], dev["reward"]) > \
-                    (self.best["goal_accuracy"], self.best.get("reward", 0.0)):
+            if self.best is None or self.selection_key(dev) > self.selection_key(self.best):
                 self.best = {**dev, "epoch": self.epoch}
                 self.best_state = {k: v.clone() for k, v in self.parser.network.state_dict().items()}
             tqdm.write(f"epoch {self.epoch}: loss {stats['loss']:.3f} reward rate "

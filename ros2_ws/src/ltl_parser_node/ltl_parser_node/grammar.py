@@ -1,0 +1,301 @@
+"""English for the mission patterns: how people ask for each family of `patterns`.
+
+Written from English usage and the pattern catalogue's own descriptions (Menghi et al.), never
+from an evaluation set. Each family has phrasings in several shapes: imperative, passive
+("X must be avoided"), negated ("do not go to B before A"), with the order said forwards or
+backwards ("B after A", "before B, go to A"), lists of one to five landmarks, counts in words or
+digits. Slots: {a} {b} landmarks, {L} a list joined with "and", {O} one joined with "or", {S}
+the landmarks as a sequence ("A, then B, then C"), {n} a count ("twice", "3 times").
+
+`Phrasing.utterance` renders one intent; the surface noise (openers, closers, case, articles,
+typos in names) comes from `annotate.Phraser`, which also writes landmark names.
+"""
+from __future__ import annotations
+
+import random
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+COUNT_WORDS = {1: ("once", "one time", "1 time", "a single time"),
+               2: ("twice", "two times", "2 times"),
+               3: ("three times", "3 times", "thrice"),
+               4: ("four times", "4 times"),
+               5: ("five times", "5 times")}
+
+VISIT_VERBS = ("visit", "go to", "fly to", "head to", "reach", "get to", "travel to",
+               "navigate to", "move to", "make your way to", "stop by", "go over to",
+               "proceed to", "arrive at", "pass through", "drop by", "check out", "go see")
+
+TEMPLATES: dict[str, tuple[str, ...]] = {
+    "visit": (
+        "{v} {L}", "{v} {L} in any order", "{v} {L} in whatever order you like",
+        "make sure to {v} {L}", "{v} each of {L}", "{v} all of {L}",
+        "eventually {v} {L}", "at some point {v} {L}", "{L} must be visited",
+        "{L} should all be visited", "{L} have to be visited at some point",
+        "don't forget to {v} {L}", "do not finish without visiting {L}",
+        "the order does not matter, just {v} {L}", "I want you to {v} {L}",
+        "your task is to {v} {L}", "{v} {L}, order doesn't matter",
+        "you need to {v} {L} at least once", "{v} {L} in no particular order",
+        "be sure that {L} are all visited", "{v} {L} at any point",
+        "go and visit {L}", "{L} need to be visited in any order",
+    ),
+    "visit1": (
+        "{v} {a}", "eventually {v} {a}", "{a} must be visited", "{v} {a} at some point",
+        "make sure you {v} {a}", "your goal is to {v} {a}", "find your way to {a}",
+        "{a} should be visited", "don't forget to {v} {a}", "I need you at {a} at some point",
+        "{v} {a} eventually", "get yourself to {a}", "you have to {v} {a}",
+        "{a} is where you need to go", "do not skip {a}", "go visit {a}",
+    ),
+    "sequenced_visit": (
+        "{v} {S}", "{v} {S} in this order", "{v} {S}, in that order",
+        "first {v} {S}", "{v} {L} in order", "{v} {L} one after the other",
+        "{v} {L} sequentially", "{v} {L} in the order given",
+        "{S} must be visited in this order", "visit {L}, in that sequence",
+        "start with {S}", "your route is {S}", "I want you to {v} {S}",
+        "{v} {S}. the order matters", "go to {S}, you may pass other places on the way",
+    ),
+    "sequenced_visit2": (
+        "{v} {b} after {a}", "{v} {b} after visiting {a}", "after visiting {a}, {v} {b}",
+        "once you have visited {a}, {v} {b}", "before going to {b}, {v} {a}",
+        "before {b}, {v} {a}", "{v} {a} before {b}", "{v} {b} via {a}",
+        "go through {a} to {b}", "{v} {b} by way of {a}", "pass {a} on the way to {b}",
+        "stop at {a} on your way to {b}", "{v} {a} first and {b} later",
+        "{v} {a}, and at some later point {b}", "after {a}, go on to {b}",
+        "{b} must be visited after {a}", "{a} must be visited before {b}",
+        "go to {b}, but first visit {a}", "visit {b}, but visit {a} first",
+        "when you are done at {a}, {v} {b}", "{v} {a} and afterwards {b}",
+        "head to {b} through {a}", "reach {b} after you have been to {a}",
+    ),
+    "ordered_visit": (
+        "{v} {S}, and do not visit any of them before the one listed before it",
+        "{v} {S} in this order, never visiting one before the previous one",
+        "{v} {L} strictly in that order, no place before the one before it",
+        "{v} {S}; none of them may be visited before its predecessor",
+        "{v} {S} in exactly this order, without going to a later one early",
+    ),
+    "ordered_visit2": (
+        "{v} {b}, but not before {a}", "{v} {b}, but only after {a}",
+        "{v} {a} and {b}, but do not visit {b} before {a}",
+        "go to {b}, but don't go there until you have visited {a}",
+        "visit {b} only after visiting {a}, and do visit {b}",
+        "do not visit {b} before {a}, and make sure to visit {b}",
+        "{v} {a} then {b}, and never {b} before {a}",
+        "{b} must be visited, but only once {a} has been visited",
+        "reach {b} after {a}, never {b} first",
+        "first {a}, then {b}; do not go to {b} first",
+        "{v} {b}, though not until {a} has been reached",
+        "you must go to {b}, and you may only go there after {a}",
+        "{v} {a} before {b}, and not {b} before {a}",
+        "only after you reach {a} may you go to {b}, and you must go to {b}",
+    ),
+    "strictly_ordered_visit": (
+        "{v} {S}, visiting each only once before moving on to the next",
+        "{v} {S} in strict order, without returning to a place before reaching the next",
+        "{v} {S} strictly in this order and do not revisit any of them before the next one",
+        "{v} {L} in strict sequence, each exactly once before the next",
+        "go to {S}, never going back to a place before you reach the next one",
+        "{v} {S} in this order, each a single time before the next",
+    ),
+    "strictly_ordered_visit2": (
+        "{v} {a} once, then {b}", "{v} {a} only once before {b}",
+        "{v} {a} and then {b}, without returning to {a} before {b}",
+        "{v} {a} exactly once before going to {b}, and never {b} before {a}",
+        "go to {a} a single time and then to {b}", "{v} {a} strictly before {b}, only once",
+        "{v} {a}, then {b}; do not go back to {a} before {b}",
+        "first {a} just once, then {b}, and {b} not before {a}",
+    ),
+    "patrolling": (
+        "keep visiting {L}", "{v} {L} infinitely often", "patrol {L}", "patrol between {L}",
+        "{v} {L} repeatedly", "continuously {v} {L}", "keep going to {L} forever",
+        "never stop visiting {L}", "{L} must be visited again and again",
+        "make rounds between {L}", "circle between {L} forever", "loop through {L}",
+        "regularly {v} {L}", "{v} {L} over and over", "keep patrolling {L}",
+        "monitor {L} continuously by visiting them", "cycle through {L} endlessly",
+        "{v} {L} forever", "keep moving between {L}", "{L} should be visited infinitely often",
+        "go back and forth between {L}", "keep flying between {L}", "shuttle between {L}",
+        "keep on visiting {L} without end", "visit {L} again and again forever",
+    ),
+    "global_avoidance": (
+        "avoid {L}", "never go to {L}", "stay away from {L}", "do not visit {L}",
+        "{L} must be avoided", "{L} should never be visited", "you can't go to {L}",
+        "keep out of {L}", "don't go near {L}", "never enter {L}", "{L} are off limits",
+        "under no circumstances go to {L}", "at no point visit {L}", "always avoid {L}",
+        "stay clear of {L} at all times", "you are not allowed to visit {L}",
+        "{L} are forbidden", "steer clear of {L}", "do not ever go to {L}",
+        "keep away from {L}", "never visit {O}", "do not go to {O}", "you cannot visit {L}",
+        "make sure you never reach {L}", "avoid going to {L} at all costs",
+        "{L} must not be visited", "you must never go to {L}", "don't fly over {L}",
+        "never pass through {L}", "avoid {L} the whole time",
+    ),
+    "choice": (
+        "{v} {O}", "{v} either {O}", "{v} one of {L}", "{v} at least one of {L}",
+        "any one of {L} is fine, {v} it", "{v} {a}, or alternatively {b}",
+        "{v} {O}, whichever you like", "pick one of {L} and {v} it",
+        "either {O} must be visited", "{v} {O}, it does not matter which",
+        "{v} {O}, your choice",
+    ),
+    "end_at": (
+        "land at {a}", "end at {a}", "finish at {a}", "{v} {a} and stay there",
+        "your final destination is {a}", "end up at {a}", "terminate at {a}",
+        "{v} {a} and land there", "come to rest at {a}", "end the mission at {a}",
+        "fly to {a} and land", "{v} {a} and stop there", "make {a} your last stop",
+        "finish your flight at {a}", "land on {a}",
+    ),
+    "stay": (
+        "stay at {a}", "remain within {a}", "don't leave {a}", "never leave {a}",
+        "always be at {a}", "stay inside {a} the whole time", "remain at {a} at all times",
+        "you must not leave {a}", "hold your position at {a}", "keep to {a}",
+        "stay in {a} forever", "do not go anywhere outside {a}", "always stay at {a}",
+        "remain in {a}", "{a} is where you must stay",
+    ),
+    "lower_restricted_avoidance": (
+        "{v} {a} at least {n}", "go to {a} no fewer than {n}", "{v} {a} {n} or more",
+        "{a} must be visited at least {n}", "{v} {a} a minimum of {n}",
+        "don't visit {a} fewer than {n}", "you have to go to {a} at least {n}",
+        "pass through {a} not less than {n}", "{v} {a} at the very least {n}",
+        "make sure {a} is visited at least {n}", "{v} {a} no less than {n}",
+    ),
+    "upper_restricted_avoidance": (
+        "{v} {a} at most {n}", "do not visit {a} more than {n}", "go to {a} no more than {n}",
+        "you may visit {a} up to {n}", "{a} can be visited at most {n}",
+        "never go to {a} more than {n}", "{v} {a} {n} at the most",
+        "don't go to {a} over {n}", "{a} may be visited no more than {n}",
+        "you can't visit {a} more than {n}", "visits to {a} are limited to {n}",
+        "{v} {a} a maximum of {n}", "avoid visiting {a} more than {n}",
+        "do not go to {a} more often than {n}",
+    ),
+    "exact_restricted_avoidance": (
+        "{v} {a} exactly {n}", "go to {a} precisely {n}",
+        "{v} {a} {n}, no more and no less", "{a} must be visited exactly {n}",
+        "{v} {a} {n} and only {n}", "{v} {a} exactly {n}, not more, not less",
+        "you have to visit {a} exactly {n}", "{a} should be visited precisely {n}",
+        "{v} {a} {n} in total, no more, no fewer",
+    ),
+    "past_avoidance": (
+        "avoid {a} until you reach {b}", "do not go to {a} until you have visited {b}",
+        "don't visit {a} before {b}", "stay away from {a} until {b} has been visited",
+        "{a} is off limits until you reach {b}", "first go to {b}; until then, avoid {a}",
+        "keep out of {a} till you get to {b}", "never enter {a} before visiting {b}",
+        "{a} must be avoided until {b} is reached", "do not go near {a} until {b}",
+        "go to {b}, and don't go to {a} before that",
+        "you can only go to {a} once you have visited {b}; you must visit {b}",
+        "until you have been to {b}, stay away from {a}",
+        "you may not enter {a} before reaching {b}",
+    ),
+    "future_avoidance": (
+        "after visiting {a}, never visit {b}", "once you have been to {a}, avoid {b}",
+        "after {a}, stay away from {b}", "if you visit {a}, do not go to {b} afterwards",
+        "{b} must be avoided after {a} is visited", "never go to {b} after going to {a}",
+        "once {a} is reached, {b} is off limits",
+        "after you reach {a} you must not go to {b} anymore",
+        "whenever you visit {a}, never go to {b} after that",
+        "do not go to {b} once you have visited {a}",
+        "as soon as you have visited {a}, {b} is forbidden from then on",
+        "after reaching {a}, avoid {b} for the rest of the flight",
+    ),
+    "delayed_reaction": (
+        "whenever you visit {a}, go to {b} afterwards",
+        "every time you go to {a}, visit {b} later", "each visit to {a} must be followed by a visit to {b}",
+        "if you go to {a}, you must eventually go to {b}",
+        "after each visit to {a}, eventually visit {b}",
+        "any time {a} is visited, {b} must be visited at some point after",
+        "visiting {a} requires visiting {b} later on",
+        "whenever {a} is visited, {b} has to be visited eventually",
+        "every time you reach {a}, make sure you reach {b} at some later time",
+        "if you ever visit {a}, visit {b} sometime after",
+        "each time you are at {a}, go to {b} eventually",
+    ),
+    "prompt_reaction": (
+        "whenever you visit {a}, go to {b} immediately after",
+        "every time you reach {a}, go straight to {b} next",
+        "after each visit to {a}, your next stop must be {b}",
+        "if you go to {a}, go directly to {b} right after",
+        "{a} must always be immediately followed by {b}",
+        "visit {b} right after every visit to {a}",
+        "each time you are at {a}, the very next place must be {b}",
+        "whenever {a} is visited, {b} must be visited right after it",
+        "every visit to {a} is immediately followed by a visit to {b}",
+        "as soon as you visit {a}, go to {b} next",
+    ),
+    "bound_delay": (
+        "visit {b} right after {a}, and only right after {a}",
+        "go to {b} immediately after {a} and at no other time",
+        "whenever you visit {a} go to {b} next, and visit {b} only right after {a}",
+        "{b} must come right after {a}, and {b} may only come right after {a}",
+        "every visit to {a} is immediately followed by {b}, and every visit to {b} immediately follows {a}",
+        "visit {a} if and only if you visit {b} next",
+        "you are at {b} exactly when you were at {a} just before",
+        "go to {b} next exactly when you are at {a}, never otherwise",
+        "{b} comes right after {a} every time, and never without {a} right before it",
+    ),
+    "wait": (
+        "stay at {a} until you go to {b}", "wait at {a} until {b}",
+        "remain at {a} until reaching {b}", "don't leave {a} until you get to {b}",
+        "keep at {a} until {b}", "hover at {a} until you can go to {b}",
+        "remain in {a} till {b}", "stay in {a} and then go to {b}, not leaving {a} before",
+        "be at {a} the whole time until {b}", "stay at {a} up until {b}",
+        "wait in {a} until it is time to go to {b}",
+    ),
+}
+"""The phrasings of each family; a family with a "2" twin has phrasings that need exactly two
+landmarks (the twin is used for pairs besides the list phrasings), "visit1" is visit of one."""
+
+SEQUENCE_STYLES: tuple[Callable[[Sequence[str], random.Random], str], ...] = (
+    lambda xs, r: ", then ".join(xs),
+    lambda xs, r: " and then ".join(xs),
+    lambda xs, r: ", ".join(xs[:-1]) + ", and then " + xs[-1] if len(xs) > 1 else xs[0],
+    lambda xs, r: ", after that ".join(xs),
+    lambda xs, r: ", followed by ".join(xs),
+    lambda xs, r: (f"first {xs[0]}, " + "".join(f"then {x}, " for x in xs[1:-1])
+                   + f"and finally {xs[-1]}") if len(xs) > 1 else xs[0],
+    lambda xs, r: ". then ".join(xs),
+    lambda xs, r: "; next ".join(xs),
+    lambda xs, r: ", ".join(xs[:-1]) + " and lastly " + xs[-1] if len(xs) > 1 else xs[0],
+    lambda xs, r: " then ".join(xs),
+    lambda xs, r: ", ".join(xs) + ", in that order" if len(xs) > 1 else xs[0],
+)
+
+
+def list_phrase(xs: Sequence[str], joiner: str, rng: random.Random) -> str:
+    """ "A", "A and B", "A, B and C" / "A, B, and C" / "A and B and C"."""
+    if len(xs) == 1:
+        return xs[0]
+    style = rng.randrange(3)
+    if style == 0:
+        return ", ".join(xs[:-1]) + f" {joiner} " + xs[-1]
+    if style == 1 and len(xs) > 2:
+        return ", ".join(xs[:-1]) + f", {joiner} " + xs[-1]
+    return f" {joiner} ".join(xs)
+
+
+@dataclass(frozen=True)
+class PatternIntent:
+    """A family over landmark names (a count for restricted avoidance)."""
+
+    family: str
+    names: tuple[str, ...]
+    count: int = 0
+
+
+def templates_for(intent: PatternIntent) -> tuple[str, ...]:
+    """The phrasings that fit the intent's family and number of landmarks."""
+    family, k = intent.family, len(intent.names)
+    if family == "visit" and k == 1:
+        return TEMPLATES["visit1"] + TEMPLATES["visit"][:4]
+    pair = TEMPLATES.get(f"{family}2", ())
+    if k == 2 and pair:
+        return pair + TEMPLATES[family]
+    if family == "choice" and k != 2:
+        return tuple(t for t in TEMPLATES[family] if "{b}" not in t)
+    return TEMPLATES[family]
+
+
+def render(intent: PatternIntent, names: Sequence[str], rng: random.Random) -> str:
+    """One phrasing of the intent with the given (already spoken) names."""
+    template = rng.choice(templates_for(intent))
+    slots = {"v": rng.choice(VISIT_VERBS),
+             "L": list_phrase(names, "and", rng), "O": list_phrase(names, "or", rng),
+             "S": rng.choice(SEQUENCE_STYLES)(list(names), rng),
+             "a": names[0], "b": names[1] if len(names) > 1 else names[0],
+             "n": rng.choice(COUNT_WORDS.get(intent.count, ("once",)))}
+    return template.format(**slots)

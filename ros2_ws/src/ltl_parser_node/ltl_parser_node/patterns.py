@@ -1,0 +1,352 @@
+"""The mission patterns people ask robots for, as LTL over landmark propositions, and traces
+that satisfy or break them.
+
+The families are those of the robotic mission specification patterns (Menghi, Tsigkanos,
+Pelliccione, Ghezzi, Berger, "Specification Patterns for Robotic Missions", TSE 2019): visits
+(any order, sequenced, ordered, strictly ordered), patrolling, avoidance (global, past, future,
+restricted to at most / at least / exactly n visits) and reactions (delayed, prompt, bound
+delay, wait); and the forms a flight adds: choice, reaching versus ending at ("land at"),
+staying within a place, and starting at one.
+
+A formula here is a hypothesis, never a label: the annotator phrases an intent built from these
+families, `traces` samples trajectories that satisfy it and trajectories that break each of its
+constraints, and training rewards a parse by those trajectories. The same families, instantiated
+over the landmarks an instruction names, are proposed to the training search (`proposals`), where
+they still have to earn their reward from the trajectories.
+
+Visits are counted as maximal blocks of states at the landmark: "twice" means being there,
+leaving, and coming back. Implication and equivalence are written with ! | & (the decoder's
+operators), so every formula here is in the parser's output language.
+"""
+from __future__ import annotations
+
+import itertools
+import random
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+from ltl_planner_node import ltl
+
+Formula = ltl.Formula
+MAX_COUNT = 5
+"""Restricted-avoidance counts go from 1 to this ("at most five times")."""
+
+
+def _f(x: Formula) -> Formula:
+    return ("F", x)
+
+
+def _g(x: Formula) -> Formula:
+    return ("G", x)
+
+
+def _not(x: Formula) -> Formula:
+    return ("!", x)
+
+
+def _and(*xs: Formula) -> Formula:
+    out = xs[0]
+    for x in xs[1:]:
+        out = ("&", out, x)
+    return out
+
+
+def _or(*xs: Formula) -> Formula:
+    out = xs[0]
+    for x in xs[1:]:
+        out = ("|", out, x)
+    return out
+
+
+def _until(a: Formula, b: Formula) -> Formula:
+    return ("U", a, b)
+
+
+def _implies(a: Formula, b: Formula) -> Formula:
+    return _or(_not(a), b)
+
+
+# --------------------------------------------------------------------------- the families
+
+def visit(ps: Sequence[str]) -> Formula:
+    """Visit every one, in any order: F a & F b & ..."""
+    return _and(*(_f(p) for p in ps))
+
+
+def sequenced_visit(ps: Sequence[str]) -> Formula:
+    """Visit them in this order (others may come in between): F (a & F (b & F c))."""
+    out: Formula = _f(ps[-1])
+    for p in reversed(ps[:-1]):
+        out = _f(_and(p, out))
+    return out
+
+
+def ordered_visit(ps: Sequence[str]) -> Formula:
+    """In this order, and none before the one it follows: (!b U a) & (!c U b) & F c."""
+    return _and(*(_until(_not(b), a) for a, b in zip(ps, ps[1:])), _f(ps[-1]))
+
+
+def strictly_ordered_visit(ps: Sequence[str]) -> Formula:
+    """Ordered, and none visited again before the next one: + !a U (a U (!a U b))."""
+    once = [_until(_not(a), _until(a, _until(_not(a), b))) for a, b in zip(ps, ps[1:])]
+    return _and(ordered_visit(ps), *once)
+
+
+def patrolling(ps: Sequence[str]) -> Formula:
+    """Keep visiting every one: G F a & G F b."""
+    return _and(*(_g(_f(p)) for p in ps))
+
+
+def global_avoidance(ps: Sequence[str]) -> Formula:
+    """Never at any of them: G !a & G !b."""
+    return _and(*(_g(_not(p)) for p in ps))
+
+
+def choice(ps: Sequence[str]) -> Formula:
+    """Visit one of them: F a | F b."""
+    return _or(*(_f(p) for p in ps))
+
+
+def end_at(p: str) -> Formula:
+    """Finish the flight there (land at): F G a."""
+    return _f(_g(p))
+
+
+def stay(p: str) -> Formula:
+    """Never leave it: G a."""
+    return _g(p)
+
+
+def at_least(a: str, n: int) -> Formula:
+    """At least n separate visits: F (a & F (!a & F (a & ...)))."""
+    out: Formula = _f(a)
+    for _ in range(n - 1):
+        out = _f(_and(a, _f(_and(_not(a), out))))
+    return out
+
+
+def at_most(a: str, n: int) -> Formula:
+    """At most n separate visits: not n + 1 of them."""
+    return _not(at_least(a, n + 1))
+
+
+def exactly(a: str, n: int) -> Formula:
+    """Exactly n separate visits: !a U (a & (a U (!a & ...))), the last one left for good or
+    held to the end."""
+    out: Formula = _until(_not(a), _and(a, _or(_until(a, _g(_not(a))), _g(a))))
+    for _ in range(n - 1):
+        out = _until(_not(a), _and(a, _until(a, _and(_not(a), out))))
+    return out
+
+
+def past_avoidance(a: str, b: str) -> Formula:
+    """Not a until b has been visited: !a U b."""
+    return _until(_not(a), b)
+
+
+def future_avoidance(a: str, b: str) -> Formula:
+    """Once at a, never at b afterwards: G (a -> X G !b)."""
+    return _g(_implies(a, ("X", _g(_not(b)))))
+
+
+def delayed_reaction(a: str, b: str) -> Formula:
+    """Every time at a, b some time later: G (a -> F b)."""
+    return _g(_implies(a, _f(b)))
+
+
+def prompt_reaction(a: str, b: str) -> Formula:
+    """Every time at a, at b right next: G (a -> X b)."""
+    return _g(_implies(a, ("X", b)))
+
+
+def bound_delay(a: str, b: str) -> Formula:
+    """At b next exactly when at a now: G (a <-> X b)."""
+    return _g(_or(_and(a, ("X", b)), _and(_not(a), _not(("X", b)))))
+
+
+def wait(a: str, b: str) -> Formula:
+    """Stay at a until b: a U b."""
+    return _until(a, b)
+
+
+@dataclass(frozen=True)
+class Family:
+    """A pattern family: how many landmarks it takes ('list': 1-5, 'pair': 2, 'one': 1,
+    'count': one landmark and a count) and its formula."""
+
+    name: str
+    takes: str
+    build: Callable[..., Formula]
+
+    def instances(self, ps: Sequence[str]) -> list[Formula]:
+        """The family over the given landmarks: lists in the order given, the first two as a
+        pair both ways, counts 1..MAX_COUNT of the first landmark."""
+        if self.takes == "list":
+            return [self.build(ps)]
+        if self.takes == "pair":
+            return [self.build(a, b) for a, b in itertools.permutations(ps[:2], 2)]
+        if self.takes == "count":
+            return [self.build(ps[0], n) for n in range(1, MAX_COUNT + 1)]
+        return [self.build(p) for p in ps[:3]]
+
+
+FAMILIES: dict[str, Family] = {f.name: f for f in (
+    Family("visit", "list", visit),
+    Family("sequenced_visit", "list", sequenced_visit),
+    Family("ordered_visit", "list", ordered_visit),
+    Family("strictly_ordered_visit", "list", strictly_ordered_visit),
+    Family("patrolling", "list", patrolling),
+    Family("global_avoidance", "list", global_avoidance),
+    Family("choice", "list", choice),
+    Family("end_at", "one", end_at),
+    Family("stay", "one", stay),
+    Family("lower_restricted_avoidance", "count", at_least),
+    Family("upper_restricted_avoidance", "count", at_most),
+    Family("exact_restricted_avoidance", "count", exactly),
+    Family("past_avoidance", "pair", past_avoidance),
+    Family("future_avoidance", "pair", future_avoidance),
+    Family("delayed_reaction", "pair", delayed_reaction),
+    Family("prompt_reaction", "pair", prompt_reaction),
+    Family("bound_delay", "pair", bound_delay),
+    Family("wait", "pair", wait),
+)}
+
+
+def proposals(mentioned: Sequence[str], max_tokens: int) -> list[str]:
+    """Every family over the named landmarks (lists in the order named; with a landmark said
+    last also avoided or ended at), as postfix within max_tokens: the training search's
+    hypotheses, each still to be rewarded by the trajectories."""
+    if not mentioned:
+        return []
+    out: set[Formula] = set()
+    for family in FAMILIES.values():
+        out.update(family.instances(mentioned))
+    if len(mentioned) > 1:
+        head, last = mentioned[:-1], mentioned[-1]
+        for build in (visit, sequenced_visit, ordered_visit):
+            out.add(_and(build(head), global_avoidance([last])))
+            out.add(_and(mentioned[0], build(mentioned[1:])))
+        out.add(sequenced_visit([*head[:-1], _and(head[-1], _f(_g(last)))])
+                if len(head) > 1 else _f(_and(head[0], end_at(last))))
+    postfixes = (ltl.to_postfix(f) for f in out)
+    return sorted(p for p in postfixes if len(p.split()) <= max_tokens)
+
+
+# --------------------------------------------------------------------------- traces
+
+OTHER = "at_somewhere_else"
+"""A landmark no instruction names: traces pass it as a real flight passes unnamed places."""
+
+
+def _letters(props: Sequence[str], pairs: bool) -> list[frozenset[str]]:
+    """One landmark at a time (or none, or the unnamed one); with pairs, two at once and all
+    of them at once too."""
+    out = [frozenset((p,)) for p in (*props, OTHER)] + [frozenset()]
+    if pairs:
+        out += [frozenset(pair) for pair in itertools.combinations(props, 2)]
+        out += [frozenset(props)] if len(props) > 2 else []
+    return out
+
+
+def _size(f: Formula) -> int:
+    return 1 if isinstance(f, str) else 1 + sum(_size(a) for a in f[1:])
+
+
+def satisfying_trace(rng: random.Random, f: Formula, letters: Sequence[frozenset[str]],
+                     max_length: int = 24, tries: int = 8) -> list[frozenset[str]] | None:
+    """A random trace that satisfies f, found by a walk that prefers letters whose
+    progression is smaller (closer to done) and never takes one that progresses to false."""
+    for _ in range(tries):
+        g, trace = ltl.simplify(f), []
+        for _ in range(max_length):
+            options = [(letter, ltl.progress(g, letter)) for letter in letters]
+            options = [(letter, h) for letter, h in options if h != ltl.FALSE]
+            if not options:
+                break
+            ends = [letter for letter, _ in options if ltl.holds_at_end(g, letter)]
+            if ends and rng.random() < 0.35:
+                return trace + [rng.choice(ends)]
+            weights = [1.0 / (1 + _size(h)) ** 2 for _, h in options]
+            letter, g = rng.choices(options, weights=weights)[0]
+            trace.append(letter)
+        if trace and ltl.accepts(f, trace):
+            return trace
+    return None
+
+
+def _mutations(rng: random.Random, trace: Sequence[frozenset[str]],
+               letters: Sequence[frozenset[str]], n: int) -> list[list[frozenset[str]]]:
+    """One-edit neighbours of a trace: a letter inserted, dropped, replaced, two swapped, the
+    trace cut short or extended."""
+    out = []
+    for _ in range(n):
+        t = list(trace)
+        kind = rng.randrange(6)
+        i = rng.randrange(len(t) + (1 if kind in (0, 5) else 0))
+        if kind == 0:
+            t.insert(i, rng.choice(letters))
+        elif kind == 1 and len(t) > 1:
+            del t[i]
+        elif kind == 2:
+            t[i] = rng.choice(letters)
+        elif kind == 3 and len(t) > 1:
+            j = min(i + 1, len(t) - 1)
+            t[i], t[j] = t[j], t[i]
+        elif kind == 4 and len(t) > 1:
+            t = t[:max(1, i)]
+        else:
+            t.append(rng.choice(letters))
+        out.append(t)
+    return out
+
+
+Trace = tuple[frozenset[str], ...]
+
+
+@dataclass(frozen=True)
+class Traces:
+    """Trajectories (as landmark-proposition traces) that satisfy a formula, and ones that
+    break it: near misses (one edit from a satisfying one) and traces of its negation."""
+
+    positive: tuple[Trace, ...]
+    negative: tuple[Trace, ...]
+
+
+def _sample(rng: random.Random, f: Formula, props: Sequence[str], n: int,
+            p_pair: float) -> set[Trace]:
+    """Up to n distinct traces satisfying f, most of them also passing some of its
+    landmarks (so that "whenever a, ..." is seen triggered, not only vacuously true)."""
+    found: set[Trace] = set()
+    for _ in range(2 * n):
+        visited = [p for p in props if rng.random() < 0.6]
+        goal = ltl.conj(f, *(_f(p) for p in visited)) if rng.random() < 0.7 else f
+        t = satisfying_trace(rng, goal, _letters(props, rng.random() < p_pair))
+        if t is not None:
+            found.add(tuple(t))
+        if len(found) >= n:
+            break
+    return found
+
+
+def traces(rng: random.Random, f: Formula, n_positive: int = 8, n_negative: int = 16,
+           p_pair: float = 0.15) -> Traces | None:
+    """Positive and negative traces of f over its propositions and one unnamed landmark.
+    Some letters hold two propositions at once (with probability p_pair per trace, and
+    whenever nothing else satisfies f, as G F a & G F b needs on finite traces), so rewards
+    follow LTLf semantics and not only one-landmark-at-a-time flights. None when no
+    satisfying trace is found."""
+    props = sorted(ltl.propositions(f))
+    positive = _sample(rng, f, props, n_positive, p_pair) or _sample(rng, f, props, n_positive,
+                                                                      1.0)
+    if not positive:
+        return None
+    negative = _sample(rng, ltl.neg(f), props, n_negative // 2, p_pair)
+    letters = _letters(props, False)
+    for t in sorted(positive, key=repr):
+        for m in _mutations(rng, t, letters, 6):
+            if m and not ltl.accepts(f, m):
+                negative.add(tuple(m))
+    pos, neg = sorted(positive, key=repr), sorted(negative, key=repr)
+    rng.shuffle(pos)
+    rng.shuffle(neg)
+    return Traces(tuple(pos[:n_positive]), tuple(neg[:n_negative]))

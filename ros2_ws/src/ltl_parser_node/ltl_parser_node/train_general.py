@@ -1,0 +1,253 @@
+"""ltl-train-general: one parser for every map, trained weakly on pooled cities and patterns.
+
+    ltl-train-general --data ../shared/data/rss2020-osm --patterns runs/patterns \\
+        --out models/general [--exclude CITY] [--targets trajectory|formula]
+
+The general parser's outputs are operators and landmark slots (the k-th distinct landmark the
+instruction names), so nothing in it belongs to one map: at decode time the slots are grounded
+to the environment's propositions through the mention pointer. It trains on
+
+- the paper's ten cities (less ``--exclude``): the train split of each train.tsv, real human
+  instructions with their trajectories, rewarded by the city signals of `train.Rewarder`
+  (trace, prefix, planner, mention, cover, canonical) on the city's own map;
+- synthetic instructions of every mission pattern (`ltl-annotate --patterns`), each with
+  trajectories that satisfy its intent and trajectories that break each of its constraints.
+  A formula is rewarded when it accepts every satisfying trajectory, halved for each breaking
+  one it accepts, for each named landmark it leaves out and for each token it wastes.
+
+No human-written LTL is read. The search proposes, besides the beam's candidates, every pattern
+family over the named landmarks (`patterns.proposals`); they too must earn their reward.
+``--targets formula`` also rewards the annotator's own intent formula outright (the ablation the
+README reports: trajectories only vs formula-targeted).
+
+Model selection: the mean of the cities' dev goal accuracy (by planning) and the share of dev
+pattern instructions whose top parse is consistent with all their trajectories; no label.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+import torch
+
+from ltl_parser_node.annotate import LandmarkMap, PatternExample, read_patterns
+from ltl_parser_node.data import DEV_FRACTION, DEV_SEED, Example, load_city_dir, \
+    split_by_trajectory
+from ltl_parser_node.evaluate import city_dirs, evaluate
+from ltl_parser_node.model import GENERAL_CONFIG, ModelConfig, SemanticParser, Vocabulary
+from ltl_parser_node.patterns import proposals as pattern_proposals
+from ltl_parser_node.text import LandmarkMatcher, encode_text
+from ltl_parser_node.train import CHECKPOINT_FILE, DEFAULT_SIGNALS, METRICS_FILE, CityTask, \
+    Rewarder, TrainConfig, Trainer, proposals, seed_everything
+from ltl_planner_node import ltl
+from osm_map_server.environment import load_environment
+
+SLOTS = 8
+"""Landmark slots of the general parser: instructions naming more distinct landmarks are
+refused (the service says so)."""
+TARGETS = ("trajectory", "formula")
+PATTERN_DEV_FRACTION = 0.08
+
+
+@dataclass(frozen=True)
+class Row:
+    """One training instruction: a city row (city index and its example) or a pattern one."""
+
+    utterance: str
+    city: int | None
+    example: Example | PatternExample
+
+
+def pattern_reward(example: PatternExample, postfix: str, mentioned: set[str]) -> float:
+    """1 for a formula that accepts every satisfying trajectory and rejects every breaking
+    one; 0 if it rejects a satisfying one; halved for each breaking one accepted, each named
+    landmark left out and each token that ltl.simplify removes."""
+    formula = ltl.parse_postfix(postfix)
+    if not all(ltl.accepts(formula, t) for t in example.positive):
+        return 0.0
+    wrong = sum(ltl.accepts(formula, t) for t in example.negative)
+    simplest = len(ltl.to_postfix(ltl.simplify(formula)).split())
+    return 0.5 ** (wrong + len(mentioned - ltl.propositions(formula))
+                   + max(0, len(postfix.split()) - simplest))
+
+
+class GeneralTrainer(Trainer):
+    """The training loop over pooled city rows and pattern instructions. Its time budget is
+    CPU time of this process (one thread), so that a run does the same work on a busy
+    machine as on an idle one; metrics.json records the wall-clock time too."""
+
+    clock = staticmethod(time.process_time)
+
+    def __init__(self, cities: list[CityTask], city_rows: list[list[Example]],
+                 city_dev: list[list[Example]], maps: dict[str, LandmarkMap],
+                 pattern_rows: list[PatternExample], pattern_dev: list[PatternExample],
+                 config: TrainConfig, model_config: ModelConfig, targets: str):
+        if targets not in TARGETS:
+            raise ValueError(f"targets must be one of {TARGETS}, got {targets!r}")
+        self.config, self.targets_kind = config, targets
+        seed_everything(config.seed)
+        self.cities, self.city_dev, self.pattern_dev = cities, city_dev, pattern_dev
+        self.tables = {m.name: m.table() for m in maps.values()}
+        self.matchers = {name: LandmarkMatcher(table) for name, table in self.tables.items()}
+        self.city_matchers = [LandmarkMatcher(c.landmark_names()) for c in cities]
+        self.train = [Row(ex.utterance, i, ex) for i, rows in enumerate(city_rows) for ex in rows]
+        self.train += [Row(ex.utterance, None, ex) for ex in pattern_rows]
+        encoded = [encode_text(r.utterance, self._matcher(r), "canonical") for r in self.train]
+        vocab = Vocabulary.general(encoded, SLOTS)
+        self.parser = SemanticParser(vocab, model_config, info={
+            "environment": "general", "targets": targets,
+            "cities": [c.data.city for c in cities], "pattern_examples": len(pattern_rows)})
+        self.optimizer = torch.optim.Adam(self.parser.network.parameters(), lr=config.lr)
+        self.rewarders = [Rewarder(c, config.signals) for c in cities]
+        self.rng = np.random.default_rng(config.seed)
+        self.inputs = [self.parser.encode_input(r.utterance, self._matcher(r))
+                       for r in self.train]
+        self.mentioned = [set(inp.text.mentioned) for inp in self.inputs]
+        max_tokens = self.parser.config.max_tokens
+        self.proposed = [proposals(inp.text.mentioned[:SLOTS], max_tokens) if r.city is not None
+                         else sorted(set(pattern_proposals(inp.text.mentioned[:SLOTS], max_tokens)
+                                         + proposals(inp.text.mentioned[:SLOTS], max_tokens)))
+                         for r, inp in zip(self.train, self.inputs)]
+        self._pattern_cache: dict[tuple[int, str], float] = {}
+        self.memory: dict[int, dict[str, float]] = {}
+        self.epoch = 0
+        self.history: list[dict] = []
+        self.best: dict | None = None
+        self.best_state: dict | None = None
+
+    def _matcher(self, row: Row) -> LandmarkMatcher:
+        return (self.city_matchers[row.city] if row.city is not None
+                else self.matchers[row.example.map_name])
+
+    def reward(self, index: int, postfix: str) -> float:
+        row = self.train[index]
+        if row.city is not None:
+            return self.rewarders[row.city](index, row.example, postfix, self.mentioned[index])
+        key = (index, postfix)
+        if key not in self._pattern_cache:
+            self._pattern_cache[key] = pattern_reward(row.example, postfix, self.mentioned[index])
+        return self._pattern_cache[key]
+
+    def targets(self, index: int) -> dict[str, float]:
+        row = self.train[index]
+        if self.targets_kind != "formula" or row.city is not None:
+            return {}
+        wanted = ltl.propositions(ltl.parse_postfix(row.example.formula))
+        groundable = set(self.inputs[index].grounding.values())
+        return {row.example.formula: 1.0} if wanted <= groundable else {}
+
+    def validate(self) -> dict:
+        """Cities: dev goal accuracy and edit distance (averaged over cities); patterns: the
+        share of dev instructions whose top parse fits all their trajectories."""
+        per_city = {}
+        for task, dev in zip(self.cities, self.city_dev):
+            if dev:
+                per_city[task.data.city] = evaluate(self.parser, task.data, dev, task.env)
+        scored = list(per_city.values())
+        goal = sum(r["goal_accuracy"] for r in scored) / max(1, len(scored))
+        edit = sum(r["edit_distance"] for r in scored) / max(1, len(scored))
+        fits = 0
+        self.parser.network.eval()
+        with torch.no_grad():
+            for ex in self.pattern_dev:
+                bound = self.parser.with_landmarks(self.tables[ex.map_name])
+                inp = bound.encode_input(ex.utterance)
+                beam = bound.beam_search(inp, self.config.beam)
+                fits += bool(beam) and pattern_reward(ex, beam[0].postfix,
+                                                      set(inp.text.mentioned)) == 1.0
+        patterns = fits / max(1, len(self.pattern_dev))
+        return {"goal_accuracy": goal, "edit_distance": edit, "patterns_consistent": patterns,
+                "cities": {c: round(r["goal_accuracy"], 4) for c, r in per_city.items()},
+                "score": (goal + patterns) / 2 if self.pattern_dev else goal}
+
+    @staticmethod
+    def selection_key(dev: dict) -> tuple[float, ...]:
+        return dev["score"], dev["goal_accuracy"]
+
+    def save_model(self, out: Path, seconds: float, wall_seconds: float = 0.0) -> None:
+        if self.best_state is not None:
+            self.parser.network.load_state_dict(self.best_state)
+        self.parser.save(out)
+        metrics = {"environment": "general", "split": "dev", "dev_fraction": DEV_FRACTION,
+                   "dev_seed": DEV_SEED, "targets": self.targets_kind,
+                   "cities": [c.data.city for c in self.cities],
+                   "train_examples": len(self.train),
+                   "dev_examples": sum(map(len, self.city_dev)) + len(self.pattern_dev),
+                   "dev": self.best, "train_cpu_seconds": round(seconds, 1),
+                   "train_wall_seconds": round(wall_seconds, 1),
+                   "train_config": asdict(self.config), "history": self.history}
+        (out / METRICS_FILE).write_text(json.dumps(metrics, indent=1) + "\n")
+
+
+def train_general(data_dir: Path, patterns_dir: Path | None, out: Path, config: TrainConfig, *,
+                  exclude: Sequence[str] = (), targets: str = "trajectory",
+                  max_patterns: int | None = None, resume: bool = False,
+                  model_config: ModelConfig = GENERAL_CONFIG) -> dict:
+    """Train the general parser on the cities of data_dir (less ``exclude``) and the pattern
+    examples of patterns_dir; select on their dev parts; write it to ``out``."""
+    torch.set_num_threads(1)
+    started, wall = time.process_time(), time.monotonic()
+    cities, city_rows, city_dev = [], [], []
+    for directory in city_dirs(data_dir):
+        if directory.name in exclude:
+            continue
+        data = load_city_dir(directory)
+        cities.append(CityTask(data, load_environment(str(directory / "landmarks.json"))))
+        train, dev = split_by_trajectory(data.examples, DEV_FRACTION, DEV_SEED)
+        city_rows.append(train)
+        city_dev.append(dev)
+    maps, examples = read_patterns(patterns_dir) if patterns_dir is not None else ({}, [])
+    examples = examples[:max_patterns] if max_patterns is not None else examples
+    n_dev = round(PATTERN_DEV_FRACTION * len(examples))
+    trainer = GeneralTrainer(cities, city_rows, city_dev, maps, examples[n_dev:],
+                             examples[:n_dev], config, model_config, targets)
+    if resume and (out / CHECKPOINT_FILE).is_file():
+        trainer.load_checkpoint(out)
+        started -= 60.0 * trainer.history[-1]["minutes"] if trainer.history else 0.0
+    best = trainer.fit(out, started)
+    trainer.save_model(out, time.process_time() - started, time.monotonic() - wall)
+    return best
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="ltl-train-general", description=__doc__.splitlines()[0])
+    ap.add_argument("--data", type=Path, required=True,
+                    help="folder of city folders (landmarks.json, train.tsv, paths.json)")
+    ap.add_argument("--patterns", type=Path,
+                    help="folder written by ltl-annotate --patterns (patterns.jsonl, maps.json)")
+    ap.add_argument("--out", type=Path, required=True, help="model directory to write")
+    ap.add_argument("--exclude", default="", help="comma-separated cities to leave out")
+    ap.add_argument("--targets", choices=TARGETS, default="trajectory",
+                    help="trajectory: rewards from trajectories only; formula: the "
+                         "annotator's intent formulas rewarded too")
+    ap.add_argument("--max-patterns", type=int, help="use only the first N pattern examples")
+    ap.add_argument("--seed", type=int, default=TrainConfig.seed)
+    ap.add_argument("--epochs", type=int, default=4)
+    ap.add_argument("--max-minutes", type=float, default=40.0)
+    ap.add_argument("--word-dropout", type=float, default=0.1)
+    ap.add_argument("--beam", type=int, default=12, help="training beam (parsing uses 20)")
+    ap.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
+    args = ap.parse_args(argv)
+    config = TrainConfig(epochs=args.epochs, seed=args.seed, signals=DEFAULT_SIGNALS,
+                         max_minutes=args.max_minutes, word_dropout=args.word_dropout,
+                         beam=args.beam)
+    try:
+        best = train_general(args.data, args.patterns, args.out, config,
+                             exclude=[c for c in args.exclude.split(",") if c],
+                             targets=args.targets, max_patterns=args.max_patterns,
+                             resume=args.resume)
+    except (ValueError, OSError) as exc:
+        print(f"ltl-train-general: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps({"out": str(args.out), "dev": best}))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
