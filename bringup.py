@@ -383,13 +383,17 @@ class Supervisor:
             self.spin_until(lambda: self.vehicle_status.get("link") == "connected", timeout,
                             "a vehicle heartbeat on /drone/status")
 
-    def send(self, text: str, instruction_id: str, timeout: float) -> None:
+    def send(self, text: str, instruction_id: str, timeout: float,
+             dry_run: bool = False) -> None:
+        """Publish an instruction; a dry run is parsed and answered but not flown."""
         from std_msgs.msg import String
 
         self.spin_until(lambda: self.instruction_pub.get_subscription_count() > 0, timeout,
                         "a parser subscribed to /instruction")
-        self.instruction_pub.publish(String(data=json.dumps({"id": instruction_id,
-                                                              "text": text})))
+        payload = {"id": instruction_id, "text": text, **({"dry_run": True} if dry_run else {})}
+        self.results["/ltl/result"] = [r for r in self.results["/ltl/result"]
+                                       if r.get("id") != instruction_id]
+        self.instruction_pub.publish(String(data=json.dumps(payload)))
 
     def result(self, topic: str, instruction_id: str,
                accept: Callable[[dict[str, Any]], bool] = lambda r: True) -> dict[str, Any] | None:
@@ -422,13 +426,38 @@ def mission_ended(status: dict[str, Any]) -> bool:
     return status.get("state") in MISSION_ENDS
 
 
-def fly_instruction(sup: Supervisor, text: str, timeout: float, follow_flight: bool) -> dict:
-    """Send one instruction and follow it through parser, planner and flight; the summary."""
+def confirm_reading(parsed: dict[str, Any], ask: Callable[[str], str] = input) -> bool:
+    """Show what the parser understood (and the other readings) and ask whether to fly it."""
+    print(f"read back   : {parsed.get('readback')}")
+    if parsed.get("ambiguous"):
+        print("ambiguous   : the instruction can also be read as")
+    for alternative in parsed.get("alternatives", []) if parsed.get("ambiguous") else []:
+        print(f"              {alternative['readback']}")
+    try:
+        return ask("fly this? [y/N] ").strip().lower() in ("y", "yes")
+    except EOFError:
+        return False
+
+
+def fly_instruction(sup: Supervisor, text: str, timeout: float, follow_flight: bool,
+                    confirm: bool = False) -> dict:
+    """Send one instruction and follow it through parser, planner and flight; the summary.
+    With confirm, it is first parsed as a dry run, and flown only when the user says yes."""
     instruction_id = f"bringup-{os.getpid()}-{int(time.time())}"
+    summary: dict[str, Any] = {"id": instruction_id, "instruction": text}
+    if confirm:
+        sup.send(text, instruction_id, timeout, dry_run=True)
+        summary["parse"] = sup.await_result("/ltl/result", instruction_id, timeout,
+                                            "the parser's reading")
+        if summary["parse"].get("error"):
+            return summary
+        if not confirm_reading(summary["parse"]):
+            summary["declined"] = True
+            return summary
     sup.send(text, instruction_id, timeout)
     started = time.monotonic()
     parsed = sup.await_result("/ltl/result", instruction_id, timeout, "the parser's result")
-    summary: dict[str, Any] = {"id": instruction_id, "instruction": text, "parse": parsed}
+    summary["parse"] = parsed
     if parsed.get("error"):
         return summary
     summary["plan"] = sup.await_result("/plan/result", instruction_id, timeout,
@@ -451,6 +480,9 @@ def print_summary(summary: dict[str, Any]) -> None:
     print(f"instruction : {summary['instruction']}")
     if parse.get("error"):
         print(f"parse error : {parse['error']}")
+        return
+    if summary.get("declined"):
+        print("not flown   : the reading was not confirmed")
         return
     print(f"formula     : {parse.get('postfix')}")
     print(f"infix       : {parse.get('infix')}")
@@ -493,6 +525,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--radius", type=float, metavar="METRES",
                     help="region radius or half side (an OSM file needs one)")
     ap.add_argument("--instruction", help="fly this one instruction to completion, then stop")
+    ap.add_argument("--confirm", action="store_true",
+                    help="with --instruction or --send: show the read-back first and fly only "
+                         "on yes")
     ap.add_argument("--send", metavar="TEXT",
                     help="start nothing: send TEXT to the running graph in ROS_DOMAIN_ID, wait")
     ap.add_argument("--only", help=f"comma-separated subset of {','.join(NODES)}")
@@ -557,7 +592,8 @@ def main(argv: list[str] | None = None) -> int:
         print("graph ready: every node up, map latched, vehicle heartbeat"
               if {"map_server", "bridge"} <= set(only) else "graph ready")
         if args.instruction:
-            summary = fly_instruction(sup, args.instruction, args.timeout, "bridge" in only)
+            summary = fly_instruction(sup, args.instruction, args.timeout, "bridge" in only,
+                                      args.confirm)
             print_summary(summary)
             if "plan" in summary:
                 render_summary(env_spec, summary, run_dir / "flight.png")
@@ -588,7 +624,8 @@ def run_send(args: argparse.Namespace) -> int:
     """Join the running graph, send one instruction, follow it to its end."""
     sup = Supervisor(None)
     try:
-        summary = fly_instruction(sup, args.send, args.timeout, follow_flight=True)
+        summary = fly_instruction(sup, args.send, args.timeout, follow_flight=True,
+                                  confirm=args.confirm)
         print_summary(summary)
         return 0 if not (summary["parse"].get("error") or
                          (summary.get("plan") or {}).get("error")) else 1

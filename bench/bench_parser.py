@@ -1,8 +1,10 @@
 """Parse latency of a trained seq2seq parser on one CPU core (run by hand, prints figures).
 
     .venv/bin/python bench/bench_parser.py [--model models/cambridge] [--city-dir DIR] [--beam 20]
+    .venv/bin/python bench/bench_parser.py --model models/general   # grounded on Cambridge
 
-Times `SemanticParser.parse` on the city's dev-split instructions (unseen in training), after a
+Times `SemanticParser.parse` on the city's dev-split instructions (unseen in training; a general
+parser is grounded to the city's landmarks first, outside the timing), after a
 short warm-up, and prints p50 / p90 / p99 / mean milliseconds per instruction: wall-clock, and
 the process's CPU time (what one core spends, unaffected by other jobs taking the CPU on a
 shared machine).
@@ -17,6 +19,7 @@ from pathlib import Path
 import torch
 
 from ltl_parser_node.data import DEV_FRACTION, DEV_SEED, load_city_dir, split_by_trajectory
+from ltl_parser_node.evaluate import city_environment, for_environment
 from ltl_parser_node.model import SemanticParser
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -32,8 +35,11 @@ def main() -> None:
     ap.add_argument("--limit", type=int, default=300, help="instructions to time")
     args = ap.parse_args()
     torch.set_num_threads(1)
-    parser = SemanticParser.load(args.model)
-    city = load_city_dir(args.city_dir or DATA / args.model.name)
+    default_city = DATA / args.model.name
+    city_dir = args.city_dir or (default_city if default_city.is_dir() else DATA / "cambridge")
+    city = load_city_dir(city_dir)
+    parser = for_environment(SemanticParser.load(args.model),
+                             city_environment(city_dir / "landmarks.json"))
     _, dev = split_by_trajectory(city.examples, DEV_FRACTION, DEV_SEED)
     texts = [ex.utterance for ex in dev][:args.limit]
     for text in texts[:20]:

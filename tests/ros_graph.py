@@ -33,12 +33,18 @@ def shared_data(*parts: str) -> Path:
 class Process:
     """A child process in its own process group, with its output kept in a log file."""
 
-    def __init__(self, argv: Sequence[str], log: Path, env: dict[str, str] | None = None):
+    def __init__(self, argv: Sequence[str], log: Path, env: dict[str, str] | None = None,
+                 stdin: str | None = None):
+        """``stdin``: text the process reads on its standard input (then end of file)."""
         self.argv = list(argv)
         self.log_path = log
         self._log = open(log, "w")
         self.popen = subprocess.Popen(self.argv, stdout=self._log, stderr=subprocess.STDOUT,
+                                      stdin=subprocess.PIPE if stdin is not None else None,
                                       env=env or dict(os.environ), start_new_session=True)
+        if stdin is not None:
+            self.popen.stdin.write(stdin.encode())
+            self.popen.stdin.close()
 
     def output(self) -> str:
         if not self._log.closed:

@@ -3,6 +3,8 @@
     ltl-eval --landmarks FILE --tsv FILE (--model DIR | --baseline) [--json OUT]
              [--split {all,train,dev}] [--fallback] [--rows]
     ltl-eval --all DATA_DIR (--model MODELS_DIR | --baseline) [--json OUT] [--split ...]
+    ltl-eval --all DATA_DIR --model LOO_DIR --leave-one-out [--compare MODELS_DIR] --split dev
+    ltl-eval --patterns CSV --env ENV [--model DIR] [--json OUT]
 
 ``--last-mention`` in place of a model scores the untrained reference that takes the landmark
 named last as the goal: the floor any trained parser should clear.
@@ -14,8 +16,13 @@ skipped. By default only the top candidate is planned, as the running system doe
 publishes its best formula); with ``--fallback`` a row whose best candidate cannot be planned takes
 the next candidate of the n-best that can. ``--split dev`` scores only the fixed development split
 of ``data.split_by_trajectory``, which is how dev numbers are reported without copying data.
-``--all`` runs every city folder of DATA_DIR (with ``--model``, the model MODELS_DIR/<city>) and
-prints the figures in the shape of the paper's Table IV beside the paper's own. ``--rows`` adds
+``--all`` runs every city folder of DATA_DIR (with ``--model``, the model MODELS_DIR/<city>, or
+when ``--model`` is itself a model, such as models/general, that one model for every city) and
+prints the figures in the shape of the paper's Table IV beside the paper's own.
+``--leave-one-out`` reads LOO_DIR/<city> as a general parser trained without that city and
+prints each city's figure beside its own model's (``--compare``, default models/).
+``--patterns`` scores lifted pattern phrasings by LTLf equivalence per pattern type
+(`pattern_eval`). ``--rows`` adds
 each row's outcome to the JSON.
 
 Beside the scores, ``goal named`` is the share of rows whose goal landmark the instruction names
@@ -360,12 +367,14 @@ def city_dirs(data_dir: Path) -> list[Path]:
 
 def evaluate_all(data_dir: Path, model_root: Path | str | None, *, split: str,
                  fallback: bool, rows: bool = False) -> dict[str, dict]:
-    """Every city of ``data_dir``: its baseline (``model_root`` None), model_root/<city>, or
-    the LAST_MENTION reference; a city that cannot be scored (say, no model) gets {"city",
-    "error"} instead."""
+    """Every city of ``data_dir``: its baseline (``model_root`` None), model_root/<city>,
+    model_root itself when it is one model (a general parser), or the LAST_MENTION reference;
+    a city that cannot be scored (say, no model) gets {"city", "error"} instead."""
     results = {}
+    one_model = model_root not in (None, LAST_MENTION) and (Path(model_root) /
+                                                             "config.json").is_file()
     for directory in city_dirs(data_dir):
-        model = (model_root if model_root in (None, LAST_MENTION)
+        model = (model_root if model_root in (None, LAST_MENTION) or one_model
                  else Path(model_root) / directory.name)
         try:
             result = evaluate_files(directory / "landmarks.json", directory / "train.tsv",
@@ -377,6 +386,72 @@ def evaluate_all(data_dir: Path, model_root: Path | str | None, *, split: str,
     return results
 
 
+def format_leave_one_out(held_out: dict[str, dict], own: dict[str, dict]) -> str:
+    """Each city scored by the general parser trained without it, beside its own model."""
+    lines = [f"{'city':<14}{'held out':>10}{'own model':>11}{'diff':>7}"]
+    for city, r in held_out.items():
+        mine = own.get(city, {})
+        if "error" in r or "error" in mine:
+            lines.append(f"{city:<14}  not scored: {r.get('error') or mine.get('error')}")
+            continue
+        a, b = 100 * r["goal_accuracy"], 100 * mine["goal_accuracy"]
+        lines.append(f"{city:<14}{a:>10.1f}{b:>11.1f}{a - b:>+7.1f}")
+    mean_held, mean_own = average(held_out), average(own)
+    lines.append(f"{'average':<14}{100 * mean_held['goal_accuracy']:>10.1f}"
+                 f"{100 * mean_own['goal_accuracy']:>11.1f}"
+                 f"{100 * (mean_held['goal_accuracy'] - mean_own['goal_accuracy']):>+7.1f}")
+    return "\n".join(lines)
+
+
+def run_patterns(csv_path: Path, environment: str, model: Path | None) -> dict:
+    """``ltl-eval --patterns``: the environment's parser (models/<env> else models/general)
+    on the CSV's lifted phrasings, scored by LTLf equivalence."""
+    from osm_map_server.environment import load_environment
+    from ltl_parser_node.interfaces import InstructionService, model_dir_for
+    from ltl_parser_node.pattern_eval import evaluate_patterns, format_patterns, read_rows
+    try:
+        env = load_environment(environment)
+        rows = read_rows(csv_path)
+    except (MapError, ValueError) as exc:
+        raise EvaluationError(str(exc)) from exc
+    model_dir = model if model is not None else model_dir_for(env.name)
+    service = InstructionService.load(model_dir, env)
+    if service.load_error:
+        raise EvaluationError(service.load_error)
+    result = evaluate_patterns(service, rows)
+    print(format_patterns(result, f"{model_dir} on {env.name}"))
+    return {"csv": str(csv_path), "environment": env.name, "model": str(model_dir), **result}
+
+
+def _run(args: argparse.Namespace) -> dict:
+    """The figures ``main`` asked for, printed, as the JSON payload."""
+    if args.patterns is not None:
+        return run_patterns(args.patterns, args.env or "helsinki", args.model)
+    model = None if args.baseline else LAST_MENTION if args.last_mention else args.model
+    if args.all is None:
+        payload = evaluate_files(args.landmarks, args.tsv, model, split=args.split,
+                                 fallback=args.fallback, rows=args.rows)
+        print(format_city(payload))
+        return payload
+    cities = evaluate_all(args.all, model, split=args.split, fallback=args.fallback,
+                          rows=args.rows)
+    label = "baseline" if args.baseline else LAST_MENTION if args.last_mention else "model"
+    print(format_details(cities))
+    print(f"\nGoal-state accuracy (%), ours on the {args.split} rows of train.tsv, the "
+          "paper's on its held-out test set (Table IV):")
+    print(format_table_iv(cities, label))
+    payload = {"split": args.split, "cities": cities, "average": average(cities),
+               "paper_table_iv": PAPER_TABLE_IV}
+    if args.leave_one_out:
+        own = evaluate_all(args.all, args.compare, split=args.split, fallback=args.fallback)
+        print("\nLeave one city out: each city by the general parser trained without it, "
+              "beside its own model (goal-state accuracy, %):")
+        print(format_leave_one_out(cities, own))
+        payload["own_models"] = {c: {k: r.get(k) for k in ("goal_accuracy", "edit_distance",
+                                                           "error")} for c, r in own.items()}
+    return payload
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="ltl-eval", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -384,7 +459,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--tsv", type=Path, help="rows to score, in the paper's TSV format")
     ap.add_argument("--all", type=Path, metavar="DATA_DIR",
                     help="score every city folder of DATA_DIR (Table IV)")
-    which = ap.add_mutually_exclusive_group(required=True)
+    ap.add_argument("--patterns", type=Path, metavar="CSV",
+                    help="lifted pattern phrasings (Lang2LTL's columns), scored by LTLf "
+                         "equivalence on --env's landmarks")
+    ap.add_argument("--env", help="with --patterns: the environment (default helsinki)")
+    ap.add_argument("--leave-one-out", action="store_true",
+                    help="with --all: MODEL/<city> is a general parser trained without city")
+    ap.add_argument("--compare", type=Path, default=MODELS_DIR,
+                    help="with --leave-one-out: the folder of each city's own model")
+    which = ap.add_mutually_exclusive_group(required=False)
     which.add_argument("--model", type=Path, help="model folder (with --all: the folder "
                                                   "holding one model folder per city)")
     which.add_argument("--baseline", action="store_true",
@@ -399,28 +482,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--rows", action="store_true",
                     help="put every row's prediction and error into the --json output")
     args = ap.parse_args(argv)
-    if args.all is None and (args.landmarks is None or args.tsv is None):
-        ap.error("give --landmarks and --tsv, or --all DATA_DIR")
-    if args.all is not None and (args.landmarks or args.tsv):
-        ap.error("--all replaces --landmarks/--tsv")
-    model = None if args.baseline else LAST_MENTION if args.last_mention else args.model
     torch.set_num_threads(1)  # one row at a time: extra threads only contend (2 shared cores)
+    if args.patterns is None:
+        if not (args.model or args.baseline or args.last_mention):
+            ap.error("give --model, --baseline or --last-mention")
+        if args.leave_one_out and (args.all is None or args.model is None):
+            ap.error("--leave-one-out needs --all and --model")
+        if args.all is None and (args.landmarks is None or args.tsv is None):
+            ap.error("give --landmarks and --tsv, or --all DATA_DIR")
+        if args.all is not None and (args.landmarks or args.tsv):
+            ap.error("--all replaces --landmarks/--tsv")
     try:
-        if args.all is None:
-            payload = evaluate_files(args.landmarks, args.tsv, model, split=args.split,
-                                     fallback=args.fallback, rows=args.rows)
-            print(format_city(payload))
-        else:
-            cities = evaluate_all(args.all, model, split=args.split, fallback=args.fallback,
-                                  rows=args.rows)
-            label = "baseline" if args.baseline else LAST_MENTION if args.last_mention \
-                else "model"
-            print(format_details(cities))
-            print(f"\nGoal-state accuracy (%), ours on the {args.split} rows of train.tsv, the "
-                  "paper's on its held-out test set (Table IV):")
-            print(format_table_iv(cities, label))
-            payload = {"split": args.split, "cities": cities, "average": average(cities),
-                       "paper_table_iv": PAPER_TABLE_IV}
+        payload = _run(args)
     except EvaluationError as exc:
         print(f"ltl-eval: {exc}", file=sys.stderr)
         return 2

@@ -1,7 +1,9 @@
 """The parser's ROS interface: topic names, the /ltl/result JSON, and the instruction handling
 that the node and the command line share (envelope, input checks, landmark mentions, parse).
 
-An instruction is plain text or JSON ``{"id": "...", "text": "..."}``. Every instruction gets one
+An instruction is plain text or JSON ``{"id": "...", "text": "...", "dry_run": false}``
+(``dry_run`` optional: true asks for the reading only, answered on /ltl/result and not sent on
+/ltl/task to be flown, as ``bringup.py --confirm`` does). Every instruction gets one
 result with its id: a parse, or an ``error`` saying what was wrong. Nothing here raises for bad
 input; the checks turn into error results so a node never dies of what it was sent.
 """
@@ -39,7 +41,7 @@ _OPTIONAL_NUMBER = (float, int, type(None))
 RESULT_KEYS: dict[str, type | tuple[type, ...]] = {
     "id": str, "instruction": str, "postfix": _OPTIONAL_STR, "infix": _OPTIONAL_STR,
     "score": _OPTIONAL_NUMBER, "nbest": list, "landmarks": list, "readback": _OPTIONAL_STR,
-    "ambiguous": bool, "alternatives": list, "error": _OPTIONAL_STR,
+    "ambiguous": bool, "alternatives": list, "dry_run": bool, "error": _OPTIONAL_STR,
 }
 """Keys of /ltl/result: a parse has error None; an error result has postfix, infix, score and
 readback None, ambiguous false and empty nbest, landmarks and alternatives.
@@ -50,7 +52,8 @@ readback None, ambiguous false and empty nbest, landmarks and alternatives.
   (LTLf equivalence, `semantics.equivalent`), at most MAX_ALTERNATIVES, best first, each
   {"postfix", "infix", "score", "readback"};
 - ``ambiguous``: the best two readings differ in meaning and the second's log-probability is
-  within AMBIGUITY_MARGIN of the best's: the instruction should be confirmed or rephrased."""
+  within AMBIGUITY_MARGIN of the best's: the instruction should be confirmed or rephrased;
+- ``dry_run``: the instruction asked for its reading only; no task follows on /ltl/task."""
 CANDIDATE_KEYS: dict[str, type | tuple[type, ...]] = {"postfix": str, "score": (float, int)}
 ALTERNATIVE_KEYS: dict[str, type | tuple[type, ...]] = {"postfix": str, "infix": str,
                                                         "score": (float, int), "readback": str}
@@ -112,7 +115,7 @@ def parse_result(instruction_id: str, instruction: str, candidates: Sequence,
         "nbest": [{"postfix": c.postfix, "score": float(c.score)} for c in candidates],
         "landmarks": [names.get(p, p) for p in grounded],
         "readback": ltl.describe(best, names), "ambiguous": bool(ambiguous),
-        "alternatives": alternatives, "error": None,
+        "alternatives": alternatives, "dry_run": False, "error": None,
     }
 
 
@@ -121,7 +124,8 @@ def error_result(instruction_id: str, instruction: str, message: str) -> dict:
     MAX_INSTRUCTION_CHARS long, so an oversized input is not sent back whole)."""
     return {"id": instruction_id, "instruction": instruction[:MAX_INSTRUCTION_CHARS],
             "postfix": None, "infix": None, "score": None, "nbest": [], "landmarks": [],
-            "readback": None, "ambiguous": False, "alternatives": [], "error": message}
+            "readback": None, "ambiguous": False, "alternatives": [], "dry_run": False,
+            "error": message}
 
 
 def result_to_json(result: dict) -> str:
@@ -158,8 +162,11 @@ def check_result(payload: object) -> dict:
 
 @dataclass(frozen=True)
 class Instruction:
+    """An instruction; a dry run is answered on /ltl/result but not sent to be flown."""
+
     id: str
     text: str
+    dry_run: bool = False
 
 
 _ENVELOPE_START = re.compile(r'\s*\{\s*"')
@@ -185,7 +192,10 @@ def read_instruction(raw: str, default_id: str) -> Instruction:
     if not isinstance(text, str):
         raise InstructionError('instruction JSON needs a string "text" (got keys '
                                f'{sorted(payload)[:20]})')
-    return Instruction(instruction_id, text)
+    dry_run = payload.get("dry_run", False)
+    if not isinstance(dry_run, bool):
+        raise InstructionError('instruction JSON "dry_run" must be true or false')
+    return Instruction(instruction_id, text, dry_run)
 
 
 def _checked_id(value: object) -> str:
@@ -417,9 +427,10 @@ class InstructionService:
         except InstructionError as exc:
             return error_result(envelope_id(raw, default_id), raw, str(exc))
         try:
-            return self._parse(instruction)
+            result = self._parse(instruction)
         except InstructionError as exc:
-            return error_result(instruction.id, instruction.text, str(exc))
+            result = error_result(instruction.id, instruction.text, str(exc))
+        return {**result, "dry_run": instruction.dry_run}
 
     def _parse(self, instruction: Instruction) -> dict:
         text = check_text(instruction.text, self.max_chars)

@@ -39,6 +39,7 @@ st saint street avenue ave road rd building hall house square center centre park
 """.split())
 
 _MIN_FUZZY_CHARS = 4
+_MIN_PARTIAL_FUZZY_CHARS = 6
 
 
 _ABBREVIATIONS = {"street": "st", "avenue": "ave", "road": "rd", "saint": "st",
@@ -251,6 +252,14 @@ def osa_distance(a: str, b: str) -> int:
     return rows[-1][-1]
 
 
+def _digits(key: str) -> str:
+    return "".join(c for c in key if c.isdigit())
+
+
+def _digits_for_numbers(ws: Sequence[str]) -> list[str]:
+    return [_NUMBERS.get(w, w) for w in ws]
+
+
 @dataclass(frozen=True)
 class Mention:
     """Words [start, end) of the instruction name the landmark with this proposition."""
@@ -279,7 +288,7 @@ class LandmarkMatcher:
         n_words: dict[str, int] = {}
         for prop, variants in names.items():
             for variant in variants:
-                ws = words(variant)
+                ws = _digits_for_numbers(words(variant))
                 for trimmed in {tuple(ws), tuple(w for w in ws if w != "the")}:
                     if trimmed:
                         full.setdefault("".join(trimmed), set()).add(prop)
@@ -324,15 +333,30 @@ class LandmarkMatcher:
         candidates: set[str] = set()
         for variant in _deletions(query, 1):  # keys are indexed with up to 2 deletions
             candidates.update(self._index.get(variant, ()))
-        best = None
+        best, tied = None, set()
         for key in sorted(candidates):
+            if _digits(key) != _digits(query):
+                continue  # "storage 1" is not a typo of "storage 2"
             d = osa_distance(query, key)
-            if d <= min(budget, allowed_edits(key)) and (best is None or d < best[1]):
-                best = (key, d)
-        return best
+            if d <= min(budget, self._edits(key)):
+                if best is None or d < best[1]:
+                    best, tied = (key, d), {self._keys[key].proposition}
+                elif d == best[1]:
+                    tied.add(self._keys[key].proposition)
+        return best if len(tied) <= 1 else None  # as near two landmarks: neither is meant
+
+    def _edits(self, key: str) -> int:
+        """Typos a key tolerates: a short one-word part of a name none ("back" is no typo of
+        the "Bank" in "Lodanbel Bank Pharmacy"; words that short are mostly plain words)."""
+        info = self._keys[key]
+        if info.partial and info.n_words == 1 and len(key) < _MIN_PARTIAL_FUZZY_CHARS:
+            return 0
+        return allowed_edits(key)
 
     def find(self, ws: Sequence[str]) -> list[Mention]:
-        """Non-overlapping mentions, preferring longer spans, then full names, then fewer typos."""
+        """Non-overlapping mentions, preferring longer spans, then full names, then fewer typos.
+        Number words read as digits ("storage two" names "Storage #2")."""
+        ws = _digits_for_numbers(ws)
         found: list[tuple[tuple, Mention]] = []
         for i in range(len(ws)):
             joined = ""

@@ -76,6 +76,7 @@ class TrainConfig:
     seed: int = 0
     max_minutes: float = 9.0
     word_dropout: float = 0.0
+    memory_size: int = 0  # rewarded formulas remembered per example (the best); 0: all
 
 
 @dataclass
@@ -242,8 +243,13 @@ class Trainer:
         found = {p: r for p, r in rewards.items() if r > 0}
         found.update(self.targets(index))
         if self.config.memory:
-            self.memory.setdefault(index, {}).update(found)
-            found = dict(self.memory[index])
+            remembered = self.memory.setdefault(index, {})
+            remembered.update(found)
+            size = self.config.memory_size
+            if size and len(remembered) > size:  # keep the best: they carry the gradient
+                kept = sorted(remembered.items(), key=lambda kv: -kv[1])[:size]
+                self.memory[index] = remembered = dict(kept)
+            found = dict(remembered)
         if not found:
             return None, best_rewarded, False
         net.train()

@@ -52,6 +52,9 @@ SLOTS = 8
 """Landmark slots of the general parser: instructions naming more distinct landmarks are
 refused (the service says so)."""
 TARGETS = ("trajectory", "formula")
+MEMORY_SIZE = 16
+"""Rewarded formulas remembered per instruction, the best kept: pattern instructions find
+dozens, and each costs a forward pass per update."""
 PATTERN_DEV_FRACTION = 0.08
 
 
@@ -236,7 +239,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = ap.parse_args(argv)
     config = TrainConfig(epochs=args.epochs, seed=args.seed, signals=DEFAULT_SIGNALS,
                          max_minutes=args.max_minutes, word_dropout=args.word_dropout,
-                         beam=args.beam)
+                         beam=args.beam, memory_size=MEMORY_SIZE)
     try:
         best = train_general(args.data, args.patterns, args.out, config,
                              exclude=[c for c in args.exclude.split(",") if c],

@@ -1,0 +1,111 @@
+"""The mission pattern library, its traces, the pattern annotator and LTLf equivalence: each
+family means what its name says on hand-written traces, sampled traces are labelled right,
+proposals cover the families, and MONA decides equivalence where traces cannot."""
+from __future__ import annotations
+
+import random
+
+import pytest
+
+from ltl_parser_node import annotate as ann
+from ltl_parser_node import patterns as P
+from ltl_parser_node.interfaces import mentioned_landmarks
+from ltl_parser_node.semantics import MONA_AVAILABLE, distinguishing_trace, equivalent, \
+    mona_equivalent
+from ltl_parser_node.text import LandmarkMatcher
+from ltl_planner_node import ltl
+
+A, B, C = "at_a", "at_b", "at_c"
+
+
+def trace(*states: str) -> list[set[str]]:
+    """'a' -> {at_a}; '-' -> nothing named; 'ab' -> {at_a, at_b}."""
+    return [set() if s == "-" else {f"at_{ch}" for ch in s} for s in states]
+
+
+@pytest.mark.parametrize("formula, accepted, rejected", [
+    (P.visit([A, B]), [("b", "a")], [("a", "-")]),
+    (P.sequenced_visit([A, B]), [("b", "a", "b")], [("b", "a")]),
+    (P.ordered_visit([A, B]), [("a", "b")], [("b", "a", "b"), ("a", "-")]),
+    (P.strictly_ordered_visit([A, B]), [("a", "-", "b")], [("a", "-", "a", "b")]),
+    (P.global_avoidance([A, B]), [("c", "-")], [("c", "b")]),
+    (P.choice([A, B]), [("b",)], [("c",)]),
+    (P.end_at(A), [("b", "a")], [("a", "b")]),
+    (P.stay(A), [("a", "a")], [("a", "b")]),
+    (P.at_least(A, 2), [("a", "-", "a")], [("a", "a", "-")]),
+    (P.at_most(A, 1), [("a", "a", "-")], [("a", "-", "a")]),
+    (P.exactly(A, 2), [("a", "-", "a"), ("a", "-", "a", "-")], [("a",), ("a", "-", "a", "-", "a")]),
+    (P.past_avoidance(A, B), [("b", "a")], [("a", "b"), ("c",)]),
+    (P.future_avoidance(A, B), [("b", "a", "c")], [("a", "b"), ("a",)]),
+    (P.delayed_reaction(A, B), [("a", "c", "b"), ("c",)], [("b", "a")]),
+    (P.prompt_reaction(A, B), [("a", "b")], [("a", "c", "b")]),
+    (P.bound_delay(A, B), [("a", "b", "-")], [("c", "b"), ("a", "c")]),
+    (P.wait(A, B), [("a", "a", "b")], [("a", "c", "b")]),
+])
+def test_each_family_means_what_it_says(formula, accepted, rejected) -> None:
+    for states in accepted:
+        assert ltl.accepts(formula, trace(*states)), (ltl.to_infix(formula), states)
+    for states in rejected:
+        assert not ltl.accepts(formula, trace(*states)), (ltl.to_infix(formula), states)
+
+
+@pytest.mark.parametrize("name", sorted(P.FAMILIES))
+def test_sampled_traces_are_labelled_by_the_formula(name) -> None:
+    rng = random.Random(1)
+    family = P.FAMILIES[name]
+    for formula in family.instances([A, B, C])[:3]:
+        found = P.traces(rng, formula)
+        assert found is not None and found.positive and found.negative, name
+        assert all(ltl.accepts(formula, t) for t in found.positive)
+        assert not any(ltl.accepts(formula, t) for t in found.negative)
+
+
+def test_proposals_hold_every_family_over_the_named_landmarks() -> None:
+    proposed = set(P.proposals([A, B], max_tokens=64))
+    for family in P.FAMILIES.values():
+        for formula in family.instances([A, B]):
+            if len(ltl.to_postfix(formula).split()) <= 64:
+                assert ltl.to_postfix(formula) in proposed, family.name
+
+
+@pytest.fixture(scope="module")
+def pattern_examples():
+    maps = [ann.random_map(random.Random(i), i) for i in range(3)]
+    return maps, ann.PatternAnnotator(maps, seed=4).examples(120)
+
+
+def test_pattern_instructions_name_their_landmarks_and_fit_their_traces(pattern_examples) -> None:
+    maps, examples = pattern_examples
+    matchers = {m.name: LandmarkMatcher(m.table()) for m in maps}
+    families = {e.family for e in examples}
+    assert len(families) >= 12, families
+    for e in examples:
+        formula = ltl.parse_postfix(e.formula)
+        assert set(mentioned_landmarks(e.utterance, matchers[e.map_name])) == \
+            set(ltl.propositions(formula)), (e.utterance, e.formula)
+        assert all(ltl.accepts(formula, t) for t in e.positive)
+        assert not any(ltl.accepts(formula, t) for t in e.negative)
+
+
+def test_pattern_files_round_trip(pattern_examples, tmp_path) -> None:
+    maps, examples = pattern_examples
+    ann.write_patterns(maps, examples, tmp_path)
+    read_maps, read_examples = ann.read_patterns(tmp_path)
+    assert read_examples == examples
+    assert {m.name: m.variants for m in read_maps.values()} == {m.name: m.variants for m in maps}
+
+
+def test_equivalence_sees_through_spellings_and_finds_differences() -> None:
+    assert equivalent(P.ordered_visit([A, B]), ("U", ("!", B), ("&", A, ("F", B))))
+    assert equivalent("at_a G F at_b G F &", "at_a F G at_b F G &")
+    assert not equivalent(P.sequenced_visit([A, B]), P.ordered_visit([A, B]))
+    assert distinguishing_trace(P.visit([A, B]), P.sequenced_visit([A, B])) is not None
+
+
+@pytest.mark.skipif(not MONA_AVAILABLE, reason="the mona binary is not installed")
+def test_mona_decides_equivalence() -> None:
+    # "at most once" two ways: never a, leave and a again; once at a, a or never a afterwards
+    once_left = ("G", ("|", ("!", A), ("G", ("|", A, ("G", ("!", A))))))
+    assert mona_equivalent(P.at_most(A, 1), once_left)
+    assert equivalent(P.at_most(A, 1), once_left)
+    assert not mona_equivalent(P.visit([A, B]), P.sequenced_visit([A, B]))
