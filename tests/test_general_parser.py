@@ -10,13 +10,14 @@ import pytest
 
 from ltl_parser_node import cli, patterns as P
 from ltl_parser_node.evaluate import main as ltl_eval
-from ltl_parser_node.interfaces import GENERAL_MODEL, MODELS_DIR, InstructionService, \
-    model_dir_for
+from ltl_parser_node.interfaces import GENERAL_MODEL, InstructionService, model_dir_for
+from ltl_parser_node.locations import models_dir
 from ltl_parser_node.semantics import equivalent
 from ltl_planner_node import ltl
 from ltl_planner_node.planner import plan
 from osm_map_server.environment import load_environment
 
+MODELS_DIR = models_dir()
 GENERAL = MODELS_DIR / GENERAL_MODEL
 ATENEUM, PORTHANIA, KAISA = "at_ateneum", "at_porthania", "at_kaisa_talo"
 KINO, THEATRE = "at_kinopalatsi", "at_finnish_national_theatre"

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Sequence
 
 from ltl_parser_node.interfaces import DEFAULT_BEAM, InstructionService, model_dir_for
+from osm_map_server.locations import FolderNotFound
 
 DEFAULT_ENVIRONMENT = "helsinki"
 
@@ -49,8 +50,11 @@ def build_service(model: Path | None, environment: str | None, beam: int) -> Ins
             env = load_environment(name)
         except MapError as exc:
             return InstructionService.unavailable(f"environment {name!r} failed to load: {exc}")
-    return InstructionService.load(model if model is not None else model_dir_for(env.name), env,
-                                   beam=beam)
+    try:
+        directory = model if model is not None else model_dir_for(env.name)
+    except FolderNotFound as exc:
+        return InstructionService.unavailable(f"no model for {env.name!r}: {exc}")
+    return InstructionService.load(directory, env, beam=beam)
 
 
 def parse_file(service: InstructionService, lines: Sequence[str]) -> tuple[list[str], int]:

@@ -443,7 +443,8 @@ def _run(args: argparse.Namespace) -> dict:
     payload = {"split": args.split, "cities": cities, "average": average(cities),
                "paper_table_iv": PAPER_TABLE_IV}
     if args.leave_one_out:
-        own = evaluate_all(args.all, args.compare, split=args.split, fallback=args.fallback)
+        own = evaluate_all(args.all, args.compare or locations.models_dir(), split=args.split,
+                           fallback=args.fallback)
         print("\nLeave one city out: each city by the general parser trained without it, "
               "beside its own model (goal-state accuracy, %):")
         print(format_leave_one_out(cities, own))
@@ -465,8 +466,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--env", help="with --patterns: the environment (default helsinki)")
     ap.add_argument("--leave-one-out", action="store_true",
                     help="with --all: MODEL/<city> is a general parser trained without city")
-    ap.add_argument("--compare", type=Path, default=MODELS_DIR,
-                    help="with --leave-one-out: the folder of each city's own model")
+    ap.add_argument("--compare", type=Path,
+                    help="with --leave-one-out: the folder of each city's own model (default: "
+                         "the models folder)")
     which = ap.add_mutually_exclusive_group(required=False)
     which.add_argument("--model", type=Path, help="model folder (with --all: the folder "
                                                   "holding one model folder per city)")
