@@ -256,6 +256,10 @@ def _digits(key: str) -> str:
     return "".join(c for c in key if c.isdigit())
 
 
+def _stem(key: str) -> str:
+    return "".join(c for c in key if not c.isdigit())
+
+
 def _digits_for_numbers(ws: Sequence[str]) -> list[str]:
     return [_NUMBERS.get(w, w) for w in ws]
 
@@ -307,6 +311,11 @@ class LandmarkMatcher:
         for key, props in full.items():
             if len(props) == 1:  # a name shared by two landmarks identifies neither
                 self._keys[key] = _Key(next(iter(props)), n_words[key], partial=False)
+        stems: dict[str, set[str]] = {}
+        for key, info in self._keys.items():
+            stems.setdefault(_stem(key), set()).add(info.proposition)
+        self._numbered = {stem for stem, props in stems.items() if len(props) > 1}
+        """Name stems (digits left out) that only a number tells apart: Records Storage 1, 2."""
         self._index: dict[str, set[str]] = {}
         for key in self._keys:
             for variant in _deletions(key, allowed_edits(key)):
@@ -335,8 +344,9 @@ class LandmarkMatcher:
             candidates.update(self._index.get(variant, ()))
         best, tied = None, set()
         for key in sorted(candidates):
-            if _digits(key) != _digits(query):
-                continue  # "storage 1" is not a typo of "storage 2"
+            if _digits(key) and _digits(query) and _digits(key) != _digits(query) \
+                    and _stem(key) in self._numbered:
+                continue  # "storage 1" is no typo of "storage 2" ("P-13137" is of "P-131317")
             d = osa_distance(query, key)
             if d <= min(budget, self._edits(key)):
                 if best is None or d < best[1]:
