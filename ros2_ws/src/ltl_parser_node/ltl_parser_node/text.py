@@ -344,9 +344,10 @@ class LandmarkMatcher:
             candidates.update(self._index.get(variant, ()))
         best, tied = None, set()
         for key in sorted(candidates):
-            if _digits(key) and _digits(query) and _digits(key) != _digits(query) \
-                    and _stem(key) in self._numbered:
-                continue  # "storage 1" is no typo of "storage 2" ("P-13137" is of "P-131317")
+            if _digits(query) and _digits(query) != _digits(key) \
+                    and (not _digits(key) or _stem(key) in self._numbered):
+                continue  # "4 west tower" is not West Tower, nor "storage 1" "storage 2"
+                # ("P-13137" is a slip for the one "P-131317", "Mad Mex" for "Mad4Mex")
             d = osa_distance(query, key)
             if d <= min(budget, self._edits(key)):
                 if best is None or d < best[1]:
