@@ -135,7 +135,8 @@ def test_without_a_model_every_instruction_gets_the_reason(spawn, ros_node, para
 
 
 def test_default_model_is_the_environments_in_models(spawn, ros_node) -> None:
-    """Without model_dir the node loads models/<environment>: the committed Helsinki parser."""
+    """Without model_dir the node loads models/<environment> (else models/general: see
+    test_general_parser); a dry run is answered and not sent on to be flown."""
     proc = start_parser(spawn, "environment:=helsinki")
     client = Client(ros_node)
     client.wait_for_parser(proc)
@@ -144,3 +145,9 @@ def test_default_model_is_the_environments_in_models(spawn, ros_node) -> None:
     assert "Porthania" in result["landmarks"] and "Porthania" in result["readback"]
     spin_until(ros_node, lambda: client.tasks, 10, "the task")
     assert client.tasks == [result["postfix"]]
+    dry = client.ask(json.dumps({"id": "dry-1", "text": "Fly to Kinopalatsi", "dry_run": True}),
+                     "dry-1")
+    assert dry["error"] is None and dry["dry_run"] is True, dry
+    later = client.ask(envelope("after-dry", "Fly to the Ateneum"), "after-dry")
+    spin_until(ros_node, lambda: len(client.tasks) == 2, 10, "the next task")
+    assert client.tasks[1] == later["postfix"]  # the dry run sent no task between them

@@ -375,7 +375,10 @@ class LandmarkMatcher:
                 joined += ws[j - 1]
                 if len(joined) > self.max_chars:
                     break
-                hit = self._lookup(joined, j - i == 1)
+                if ws[i] in _STOPWORDS and j - i > 1:  # "the water" is no typo of "theater"
+                    hit = (joined, 0) if joined in self._keys else None
+                else:
+                    hit = self._lookup(joined, j - i == 1)
                 if hit is None:
                     continue
                 key, edits = hit

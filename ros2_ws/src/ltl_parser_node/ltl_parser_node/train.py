@@ -360,12 +360,16 @@ class Trainer:
                  "optimizer": self.optimizer.state_dict(), "epoch": self.epoch,
                  "rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
                  "memory": {str(k): v for k, v in self.memory.items()},
-                 "history": self.history, "best": self.best, "best_state": self.best_state}
+                 "history": self.history, "best": self.best, "best_state": self.best_state,
+                 "vocab_words": self.parser.vocab.words}
         out.mkdir(parents=True, exist_ok=True)
         torch.save(state, out / CHECKPOINT_FILE)
 
     def load_checkpoint(self, out: Path) -> None:
         state = torch.load(out / CHECKPOINT_FILE, weights_only=True)
+        if state.get("vocab_words", self.parser.vocab.words) != self.parser.vocab.words:
+            raise ValueError(f"{out / CHECKPOINT_FILE} was written with another vocabulary: "
+                             "the data or the way text is read changed since; train afresh")
         self.parser.network.load_state_dict(state["network"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.epoch = int(state["epoch"])
