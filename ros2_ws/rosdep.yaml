@@ -2,6 +2,13 @@
 # requirements.txt pins (tests/test_packages.py keeps the two equal). Make rosdep read it:
 #   echo "yaml file://$PWD/ros2_ws/rosdep.yaml" | sudo tee /etc/ros/rosdep/sources.list.d/50-drone-ltl.list
 #   rosdep update && rosdep install --from-paths ros2_ws/src --ignore-src -y
+python3-ltlf2dfa-pip:
+  debian:
+    pip:
+      packages: [ltlf2dfa==2.0.0]
+  ubuntu:
+    pip:
+      packages: [ltlf2dfa==2.0.0]
 python3-pymavlink-pip:
   debian:
     pip:

@@ -22,7 +22,8 @@ ROSDEP_KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "networkx": "
                "matplotlib": "python3-matplotlib", "osmium": "python3-pyosmium",
                "tqdm": "python3-tqdm", "torch": "python3-torch",
                "pyrosm": "python3-pyrosm-pip", "safetensors": "python3-safetensors-pip",
-               "threadpoolctl": "python3-threadpoolctl-pip", "pymavlink": "python3-pymavlink-pip"}
+               "threadpoolctl": "python3-threadpoolctl-pip", "pymavlink": "python3-pymavlink-pip",
+               "ltlf2dfa": "python3-ltlf2dfa-pip"}
 ROS_PACKAGES = {"rclpy", "rcl_interfaces", "std_msgs", "nav_msgs", "geometry_msgs", "sensor_msgs",
                 "visualization_msgs", "diagnostic_msgs", "std_srvs", "ament_index_python",
                 INTERFACES}

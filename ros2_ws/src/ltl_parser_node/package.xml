@@ -11,6 +11,7 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>ltl_planner_node</exec_depend>
   <exec_depend>osm_map_server</exec_depend>
+  <exec_depend>python3-ltlf2dfa-pip</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-safetensors-pip</exec_depend>
   <exec_depend>python3-threadpoolctl-pip</exec_depend>
