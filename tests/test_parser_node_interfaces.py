@@ -142,3 +142,14 @@ def test_the_committed_helsinki_model_grounds_local_names(env) -> None:
     trained = InstructionService.load(ROOT / "models" / "helsinki", env)
     result = trained.answer("Fly to the Kansalliskirjasto please")
     assert result["error"] is None and result["landmarks"] == ["The National Library of Finland"]
+
+
+def test_a_dry_run_is_answered_and_the_planner_takes_no_task_from_it(service) -> None:
+    from ltl_planner_node.interfaces import parsed_task
+    dry = service.answer('{"id": "d", "text": "go to the Ateneum", "dry_run": true}')
+    assert dry["error"] is None and dry["dry_run"] is True
+    assert parsed_task(result_to_json(dry)) == ("d", None)
+    real = service.answer('{"id": "d", "text": "go to the Ateneum"}')
+    assert parsed_task(result_to_json(real)) == ("d", real["postfix"])
+    with_bad_flag = service.answer('{"id": "e", "text": "go to the Ateneum", "dry_run": "yes"}')
+    assert with_bad_flag["error"] == 'instruction JSON "dry_run" must be true or false'

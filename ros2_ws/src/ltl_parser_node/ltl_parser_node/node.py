@@ -98,7 +98,9 @@ class ParserNode(Node):
     def _publish(self, result: dict) -> None:
         wait_for_subscribers(self.task_pub, self.discovered_by)  # the planner, at start-up
         self.result_pub.publish(String(data=result_to_json(result)))
-        if result["error"] is None and not result["dry_run"]:
+        if result["error"] is None and result["dry_run"]:
+            self.get_logger().info(f"{result['id']}: {result['postfix']} (dry run: not sent)")
+        elif result["error"] is None:
             self.task_pub.publish(String(data=result["postfix"]))
             self.get_logger().info(f"{result['id']}: {result['postfix']}")
         else:

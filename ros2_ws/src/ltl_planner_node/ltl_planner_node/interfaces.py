@@ -134,9 +134,10 @@ def check_result(payload: Any) -> dict[str, Any]:
 
 
 def parsed_task(text: str | bytes) -> tuple[str, str | None]:
-    """(instruction id, postfix or None for a parse error) of a /ltl/result message."""
+    """(instruction id, postfix or None for a parse error or a dry run, which asks for the
+    reading only and sends no task) of a /ltl/result message."""
     payload = check_keys(read_json(text, PARSE_RESULT_TOPIC), PARSE_RESULT_KEYS, "/ltl/result")
-    return payload["id"], payload["postfix"]
+    return payload["id"], None if payload.get("dry_run") is True else payload["postfix"]
 
 
 def ended_mission(text: str | bytes) -> str | None:
