@@ -56,8 +56,17 @@ def test_sampled_traces_are_labelled_by_the_formula(name) -> None:
     for formula in family.instances([A, B, C])[:3]:
         found = P.traces(rng, formula)
         assert found is not None and found.positive and found.negative, name
-        assert all(ltl.accepts(formula, t) for t in found.positive)
-        assert not any(ltl.accepts(formula, t) for t in found.negative)
+        assert all(P.holds(formula, t) for t in found.positive)
+        assert not any(P.holds(formula, t) for t in found.negative)
+
+
+def test_a_patrol_is_told_by_lassos_from_ending_at_both() -> None:
+    patrol = P.patrolling([A, B])
+    found = P.traces(random.Random(2), patrol)
+    assert found is not None and all(isinstance(t, P.Lasso) for t in found.positive)
+    end_at_both = ltl.conj(P.end_at(A), P.end_at(B))  # the same as the patrol under LTLf
+    assert any(not P.holds(end_at_both, t) for t in found.positive)
+    assert P.holds(patrol, P.Lasso((), (frozenset({A}), frozenset(), frozenset({B}))))
 
 
 def test_proposals_hold_every_family_over_the_named_landmarks() -> None:
@@ -83,8 +92,8 @@ def test_pattern_instructions_name_their_landmarks_and_fit_their_traces(pattern_
         formula = ltl.parse_postfix(e.formula)
         assert set(mentioned_landmarks(e.utterance, matchers[e.map_name])) == \
             set(ltl.propositions(formula)), (e.utterance, e.formula)
-        assert all(ltl.accepts(formula, t) for t in e.positive)
-        assert not any(ltl.accepts(formula, t) for t in e.negative)
+        assert all(P.holds(formula, t) for t in e.positive)
+        assert not any(P.holds(formula, t) for t in e.negative)
 
 
 def test_pattern_files_round_trip(pattern_examples, tmp_path) -> None:

@@ -382,8 +382,8 @@ class LandmarkMap:
 @dataclass(frozen=True)
 class PatternExample:
     """One synthetic instruction: its words, the map it is on, its family, the intent's
-    formula (postfix over the map's propositions) and the trajectories (proposition traces)
-    that satisfy it and that break it."""
+    formula (postfix over the map's propositions) and the trajectories that satisfy it and
+    that break it (proposition traces; lassos, `patterns.Lasso`, for a recurrence)."""
 
     utterance: str
     map_name: str
@@ -393,16 +393,24 @@ class PatternExample:
     negative: tuple[tuple[frozenset[str], ...], ...]
 
     def to_json(self) -> dict:
+        def states(t):
+            return [sorted(state) for state in t]
+
         def as_lists(ts):
-            return [[sorted(state) for state in t] for t in ts]
+            return [{"prefix": states(t.prefix), "cycle": states(t.cycle)}
+                    if isinstance(t, patterns.Lasso) else states(t) for t in ts]
         return {"utterance": self.utterance, "map": self.map_name, "family": self.family,
                 "formula": self.formula, "positive": as_lists(self.positive),
                 "negative": as_lists(self.negative)}
 
     @classmethod
     def from_json(cls, payload: dict) -> "PatternExample":
+        def states(t):
+            return tuple(frozenset(state) for state in t)
+
         def as_traces(ts):
-            return tuple(tuple(frozenset(state) for state in t) for t in ts)
+            return tuple(patterns.Lasso(states(t["prefix"]), states(t["cycle"]))
+                         if isinstance(t, dict) else states(t) for t in ts)
         return cls(str(payload["utterance"]), str(payload["map"]), str(payload["family"]),
                    str(payload["formula"]), as_traces(payload["positive"]),
                    as_traces(payload["negative"]))

@@ -590,14 +590,26 @@ def merge_equivalent(candidates: Sequence[Candidate]) -> list[Candidate]:
     """Candidates that ltl.simplify makes equal (F G F x, G F x, F G x ...: on finite traces all
     "end at x") become one, written in its simplest form and scored by its likeliest spelling.
     The beam spends many slots on such spellings; merged, the n-best shows real alternatives.
+    Recurrences (G F x: `ltl.semantics` infinite) are grouped by their infinite-trace normal
+    form (`ltl.nnf`) instead, each shown in its shortest spelling: the LTLf simplification
+    would make a patrol "end at x".
     (Summing the spellings' probabilities instead was measured: it promotes anchored readings
     that the start does not satisfy, and lost 0.2 points of dev goal accuracy on average.)"""
     best: dict[str, float] = {}
+    spelling: dict[str, str] = {}
     for c in candidates:
-        simplest = ltl.simplify(ltl.parse_postfix(c.postfix))
-        key = c.postfix if simplest in (ltl.TRUE, ltl.FALSE) else ltl.to_postfix(simplest)
+        written = ltl.parse_postfix(c.postfix)
+        if ltl.semantics(written) == ltl.INFINITE:  # grouped by normal form, shortest spelling
+            key = ltl.to_postfix(ltl.nnf(written))
+            shown = spelling.get(key, c.postfix)
+            spelling[key] = min(shown, c.postfix, key=lambda p: len(p.split()))
+        else:
+            simplest = ltl.simplify(written)
+            key = c.postfix if simplest in (ltl.TRUE, ltl.FALSE) else ltl.to_postfix(simplest)
+            spelling[key] = key
         best[key] = max(best.get(key, -np.inf), c.score)
-    return [Candidate(key, score) for key, score in sorted(best.items(), key=lambda kv: -kv[1])]
+    return [Candidate(spelling[key], score)
+            for key, score in sorted(best.items(), key=lambda kv: -kv[1])]
 
 
 @lru_cache(maxsize=None)

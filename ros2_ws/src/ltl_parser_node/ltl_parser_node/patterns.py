@@ -304,12 +304,28 @@ Trace = tuple[frozenset[str], ...]
 
 
 @dataclass(frozen=True)
+class Lasso:
+    """An infinite trajectory: the prefix, then the cycle again and again (a patrol)."""
+
+    prefix: Trace
+    cycle: Trace
+
+
+def holds(f: Formula, trajectory: "Trace | Lasso") -> bool:
+    """Whether a trajectory satisfies f: a finite trace under LTLf, a lasso under infinite-trace
+    LTL (the semantics the planner gives recurrences, `ltl.semantics`)."""
+    if isinstance(trajectory, Lasso):
+        return ltl.accepts_lasso(f, trajectory.prefix, trajectory.cycle)
+    return ltl.accepts(f, trajectory)
+
+
+@dataclass(frozen=True)
 class Traces:
     """Trajectories (as landmark-proposition traces) that satisfy a formula, and ones that
     break it: near misses (one edit from a satisfying one) and traces of its negation."""
 
-    positive: tuple[Trace, ...]
-    negative: tuple[Trace, ...]
+    positive: tuple["Trace | Lasso", ...]
+    negative: tuple["Trace | Lasso", ...]
 
 
 def _sample(rng: random.Random, f: Formula, props: Sequence[str], n: int,
@@ -328,13 +344,52 @@ def _sample(rng: random.Random, f: Formula, props: Sequence[str], n: int,
     return found
 
 
+def _random_lasso(rng: random.Random, props: Sequence[str],
+                  letters: Sequence[frozenset[str]]) -> Lasso:
+    """A lasso whose cycle is, most often, a shuffle of some named landmarks with others."""
+    prefix = tuple(rng.choice(letters) for _ in range(rng.randint(0, 3)))
+    cycle = [frozenset((p,)) for p in props if rng.random() < 0.7]
+    cycle += [rng.choice(letters) for _ in range(rng.randint(0 if cycle else 1, 3))]
+    rng.shuffle(cycle)
+    return Lasso(prefix, tuple(cycle))
+
+
+def lasso_traces(rng: random.Random, f: Formula, n_positive: int = 8,
+                 n_negative: int = 16) -> Traces | None:
+    """Positive and negative lassos of a recurrence (patrols, responses): what it means is
+    what happens again and again, which no finite trace shows."""
+    props = sorted(ltl.propositions(f))
+    letters = _letters(props, False)
+    positive: set[Lasso] = set()
+    negative: set[Lasso] = set()
+    for _ in range(60 * n_positive):
+        lasso = _random_lasso(rng, props, letters)
+        (positive if holds(f, lasso) else negative).add(lasso)
+        if len(positive) >= n_positive and len(negative) >= 2 * n_negative:
+            break
+    for lasso in sorted(positive, key=repr):  # near misses: one cycle state changed
+        cycle = list(lasso.cycle)
+        i = rng.randrange(len(cycle))
+        near = Lasso(lasso.prefix, tuple(cycle[:i] + [rng.choice(letters)] + cycle[i + 1:]))
+        if not holds(f, near):
+            negative.add(near)
+    if not positive:
+        return None
+    pos, neg = sorted(positive, key=repr), sorted(negative, key=repr)
+    rng.shuffle(pos)
+    rng.shuffle(neg)
+    return Traces(tuple(pos[:n_positive]), tuple(neg[:n_negative]))
+
+
 def traces(rng: random.Random, f: Formula, n_positive: int = 8, n_negative: int = 16,
            p_pair: float = 0.15) -> Traces | None:
-    """Positive and negative traces of f over its propositions and one unnamed landmark.
-    Some letters hold two propositions at once (with probability p_pair per trace, and
-    whenever nothing else satisfies f, as G F a & G F b needs on finite traces), so rewards
-    follow LTLf semantics and not only one-landmark-at-a-time flights. None when no
-    satisfying trace is found."""
+    """Positive and negative trajectories of f over its propositions and one unnamed
+    landmark: lassos for a recurrence (`lasso_traces`), else finite traces. Some letters of a
+    finite trace hold two propositions at once (with probability p_pair per trace), so
+    rewards follow LTLf semantics and not only one-landmark-at-a-time flights. None when no
+    satisfying trajectory is found."""
+    if ltl.semantics(f) == ltl.INFINITE:
+        return lasso_traces(rng, f, n_positive, n_negative)
     props = sorted(ltl.propositions(f))
     positive = _sample(rng, f, props, n_positive, p_pair) or _sample(rng, f, props, n_positive,
                                                                       1.0)

@@ -41,7 +41,7 @@ from ltl_parser_node.data import DEV_FRACTION, DEV_SEED, Example, load_city_dir,
     split_by_trajectory
 from ltl_parser_node.evaluate import city_dirs, evaluate
 from ltl_parser_node.model import GENERAL_CONFIG, ModelConfig, SemanticParser, Vocabulary
-from ltl_parser_node.patterns import proposals as pattern_proposals
+from ltl_parser_node.patterns import holds, proposals as pattern_proposals
 from ltl_parser_node.text import LandmarkMatcher, encode_text
 from ltl_parser_node.train import CHECKPOINT_FILE, DEFAULT_SIGNALS, METRICS_FILE, CityTask, \
     Rewarder, TrainConfig, Trainer, proposals, seed_everything
@@ -69,12 +69,13 @@ class Row:
 
 def pattern_reward(example: PatternExample, postfix: str, mentioned: set[str]) -> float:
     """1 for a formula that accepts every satisfying trajectory and rejects every breaking
-    one; 0 if it rejects a satisfying one; halved for each breaking one accepted, each named
-    landmark left out and each token that ltl.simplify removes."""
+    one (lassos under infinite-trace semantics: a patrol is what its cycle repeats); 0 if it
+    rejects a satisfying one; halved for each breaking one accepted, each named landmark left
+    out and each token that ltl.simplify removes."""
     formula = ltl.parse_postfix(postfix)
-    if not all(ltl.accepts(formula, t) for t in example.positive):
+    if not all(holds(formula, t) for t in example.positive):
         return 0.0
-    wrong = sum(ltl.accepts(formula, t) for t in example.negative)
+    wrong = sum(holds(formula, t) for t in example.negative)
     simplest = len(ltl.to_postfix(ltl.simplify(formula)).split())
     return 0.5 ** (wrong + len(mentioned - ltl.propositions(formula))
                    + max(0, len(postfix.split()) - simplest))
