@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 
 import pytest
+import torch
 
 from ltl_parser_node import cli
 from ltl_parser_node.interfaces import GENERAL_MODEL, InstructionService, model_dir_for
@@ -78,3 +79,17 @@ def test_batch_parsing_writes_one_json_line_per_instruction(tmp_path, capsys) ->
     lines = [json.loads(line) for line in capsys.readouterr().out.splitlines()]
     assert [r["id"] for r in lines][1:] == ["b", "instr-3"]
     assert lines[0]["error"] is None and lines[1]["error"] is None and lines[2]["error"]
+
+
+def test_a_map_model_built_on_the_general_one_starts_from_its_words_and_weights() -> None:
+    from ltl_parser_node.model import SemanticParser
+    from ltl_parser_node.train_general import fine_tuned
+    general = SemanticParser.load(GENERAL)
+    tuned = fine_tuned(general, {"environment": "general", "cities": ["helsinki"]})
+    assert tuned.vocab.words == general.vocab.words and tuned.vocab.outputs == general.vocab.outputs
+    assert tuned.info["built_on"] == general.info["cities"]
+    for name, weight in general.network.state_dict().items():
+        assert torch.equal(tuned.network.state_dict()[name], weight), name
+    assert tuned.network is not general.network
+    with pytest.raises(ValueError, match="general parser"):
+        fine_tuned(SemanticParser.load(MODELS_DIR / "boston"), {})

@@ -40,6 +40,15 @@ def test_a_distinctive_part_of_a_name_is_read_but_a_shared_one_is_not():
     assert mentioned("fly to the memorial") == []
 
 
+def test_a_leading_article_does_not_make_a_partial_name_longer():
+    # "the National" is a part of The National Library's name, "National Theatre" of the
+    # theatre's: the two words that name a landmark win over the article
+    matcher = LandmarkMatcher({"at_theatre": ["Finnish National Theatre"],
+                               "at_library": ["The National Library of Finland"]})
+    assert encode_text("go to the National Theatre, then the national library",
+                       matcher).mentioned == ["at_theatre", "at_library"]
+
+
 def test_ordinary_words_are_not_taken_for_names():
     assert mentioned("go left then straight up the road past the house") == []
 

@@ -37,6 +37,7 @@ a an the of & or to at in on by for from with into onto past near then go walk f
 left right north south east west northeast northwest southeast southwest up down straight
 st saint street avenue ave road rd building hall house square center centre park place
 """.split())
+_ARTICLES = frozenset(("the", "a", "an"))
 
 _MIN_FUZZY_CHARS = 4
 _MIN_PARTIAL_FUZZY_CHARS = 6
@@ -365,8 +366,9 @@ class LandmarkMatcher:
         return allowed_edits(key)
 
     def find(self, ws: Sequence[str]) -> list[Mention]:
-        """Non-overlapping mentions, preferring longer spans, then full names, then fewer typos.
-        Number words read as digits ("storage two" names "Storage #2")."""
+        """Non-overlapping mentions, preferring longer spans (a leading article not counted:
+        "the National Theatre" is "National Theatre", not "the National" Library), then full
+        names, then fewer typos. Number words read as digits ("storage two" names "Storage #2")."""
         ws = _digits_for_numbers(ws)
         found: list[tuple[tuple, Mention]] = []
         for i in range(len(ws)):
@@ -384,7 +386,8 @@ class LandmarkMatcher:
                 key, edits = hit
                 info = self._keys[key]
                 mention = Mention(i, j, info.proposition, edits, info.partial)
-                found.append(((-(j - i), info.partial, edits, i), mention))
+                named = j - i - (ws[i] in _ARTICLES)
+                found.append(((-named, -(j - i), info.partial, edits, i), mention))
         taken = [False] * len(ws)
         chosen: list[Mention] = []
         for _, m in sorted(found, key=lambda item: item[0]):

@@ -1,7 +1,7 @@
 """ltl-train-general: one parser for every map, trained weakly on pooled cities and patterns.
 
     ltl-train-general --data ../shared/data/rss2020-osm --patterns runs/patterns \\
-        --out models/general [--exclude CITY] [--targets trajectory|formula]
+        --out models/general [--exclude CITY] [--targets trajectory|formula] [--init DIR]
 
 The general parser's outputs are operators and landmark slots (the k-th distinct landmark the
 instruction names), so nothing in it belongs to one map: at decode time the slots are grounded
@@ -18,7 +18,9 @@ to the environment's propositions through the mention pointer. It trains on
 No human-written LTL is read. The search proposes, besides the beam's candidates, every pattern
 family over the named landmarks (`patterns.proposals`); they too must earn their reward.
 ``--targets formula`` also rewards the annotator's own intent formula outright (the ablation the
-README reports: trajectories only vs formula-targeted).
+README reports: trajectories only vs formula-targeted). ``--init DIR`` starts from a trained
+general parser (its vocabulary and weights): a map's own model built on the general one, e.g.
+models/helsinki fine-tuned on the annotator's Helsinki trajectories and the patterns.
 
 Model selection: the mean of the cities' dev goal accuracy (by planning) and the share of dev
 pattern instructions whose top parse is consistent with all their trajectories; no label.
@@ -81,6 +83,17 @@ def pattern_reward(example: PatternExample, postfix: str, mentioned: set[str]) -
                    + max(0, len(postfix.split()) - simplest))
 
 
+def fine_tuned(init: SemanticParser, info: dict) -> SemanticParser:
+    """A trainable copy of a general parser (its vocabulary, configuration and weights), its
+    info recording what it was built on."""
+    if not init.vocab.is_general or init.vocab.slots != SLOTS:
+        raise ValueError(f"--init needs a general parser with {SLOTS} landmark slots")
+    parser = SemanticParser(init.vocab, init.config,
+                            info={**info, "built_on": init.info.get("cities", [])})
+    parser.network.load_state_dict(init.network.state_dict())
+    return parser
+
+
 class GeneralTrainer(Trainer):
     """The training loop over pooled city rows and pattern instructions. Its time budget is
     CPU time of this process (one thread), so that a run does the same work on a busy
@@ -91,7 +104,8 @@ class GeneralTrainer(Trainer):
     def __init__(self, cities: list[CityTask], city_rows: list[list[Example]],
                  city_dev: list[list[Example]], maps: dict[str, LandmarkMap],
                  pattern_rows: list[PatternExample], pattern_dev: list[PatternExample],
-                 config: TrainConfig, model_config: ModelConfig, targets: str):
+                 config: TrainConfig, model_config: ModelConfig, targets: str,
+                 init: SemanticParser | None = None):
         if targets not in TARGETS:
             raise ValueError(f"targets must be one of {TARGETS}, got {targets!r}")
         self.config, self.targets_kind = config, targets
@@ -102,11 +116,15 @@ class GeneralTrainer(Trainer):
         self.city_matchers = [LandmarkMatcher(c.landmark_names()) for c in cities]
         self.train = [Row(ex.utterance, i, ex) for i, rows in enumerate(city_rows) for ex in rows]
         self.train += [Row(ex.utterance, None, ex) for ex in pattern_rows]
-        encoded = [encode_text(r.utterance, self._matcher(r), "canonical") for r in self.train]
-        vocab = Vocabulary.general(encoded, SLOTS)
-        self.parser = SemanticParser(vocab, model_config, info={
-            "environment": "general", "targets": targets,
-            "cities": [c.data.city for c in cities], "pattern_examples": len(pattern_rows)})
+        info = {"environment": "general", "targets": targets,
+                "cities": [c.data.city for c in cities], "pattern_examples": len(pattern_rows)}
+        if init is None:
+            encoded = [encode_text(r.utterance, self._matcher(r), "canonical")
+                       for r in self.train]
+            self.parser = SemanticParser(Vocabulary.general(encoded, SLOTS), model_config,
+                                         info=info)
+        else:
+            self.parser = fine_tuned(init, info)
         self.optimizer = torch.optim.Adam(self.parser.network.parameters(), lr=config.lr)
         self.rewarders = [Rewarder(c, config.signals) for c in cities]
         self.rng = np.random.default_rng(config.seed)
@@ -192,9 +210,11 @@ class GeneralTrainer(Trainer):
 def train_general(data_dir: Path, patterns_dir: Path | None, out: Path, config: TrainConfig, *,
                   exclude: Sequence[str] = (), targets: str = "trajectory",
                   max_patterns: int | None = None, resume: bool = False,
-                  model_config: ModelConfig = GENERAL_CONFIG) -> dict:
+                  model_config: ModelConfig = GENERAL_CONFIG,
+                  init: Path | None = None) -> dict:
     """Train the general parser on the cities of data_dir (less ``exclude``) and the pattern
-    examples of patterns_dir; select on their dev parts; write it to ``out``."""
+    examples of patterns_dir, from scratch or from the general parser in ``init``; select on
+    their dev parts; write it to ``out``."""
     torch.set_num_threads(1)
     started, wall = time.process_time(), time.monotonic()
     cities, city_rows, city_dev = [], [], []
@@ -210,7 +230,8 @@ def train_general(data_dir: Path, patterns_dir: Path | None, out: Path, config: 
     examples = examples[:max_patterns] if max_patterns is not None else examples
     n_dev = round(PATTERN_DEV_FRACTION * len(examples))
     trainer = GeneralTrainer(cities, city_rows, city_dev, maps, examples[n_dev:],
-                             examples[:n_dev], config, model_config, targets)
+                             examples[:n_dev], config, model_config, targets,
+                             SemanticParser.load(init) if init is not None else None)
     if resume and (out / CHECKPOINT_FILE).is_file():
         trainer.load_checkpoint(out)
         started -= 60.0 * trainer.history[-1]["minutes"] if trainer.history else 0.0
@@ -237,6 +258,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--word-dropout", type=float, default=0.1)
     ap.add_argument("--beam", type=int, default=12, help="training beam (parsing uses 20)")
     ap.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
+    ap.add_argument("--init", type=Path,
+                    help="start from this trained general parser (vocabulary and weights)")
     args = ap.parse_args(argv)
     config = TrainConfig(epochs=args.epochs, seed=args.seed, signals=DEFAULT_SIGNALS,
                          max_minutes=args.max_minutes, word_dropout=args.word_dropout,
@@ -245,7 +268,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         best = train_general(args.data, args.patterns, args.out, config,
                              exclude=[c for c in args.exclude.split(",") if c],
                              targets=args.targets, max_patterns=args.max_patterns,
-                             resume=args.resume)
+                             resume=args.resume, init=args.init)
     except (ValueError, OSError) as exc:
         print(f"ltl-train-general: {exc}", file=sys.stderr)
         return 2
