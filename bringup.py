@@ -391,8 +391,10 @@ class Supervisor:
         self.spin_until(lambda: self.instruction_pub.get_subscription_count() > 0, timeout,
                         "a parser subscribed to /instruction")
         payload = {"id": instruction_id, "text": text, **({"dry_run": True} if dry_run else {})}
-        self.results["/ltl/result"] = [r for r in self.results["/ltl/result"]
-                                       if r.get("id") != instruction_id]
+        results = self.results["/ltl/result"]  # in place: the subscription appends to it
+        kept = [r for r in results if r.get("id") != instruction_id]
+        results.clear()
+        results.extend(kept)
         self.instruction_pub.publish(String(data=json.dumps(payload)))
 
     def result(self, topic: str, instruction_id: str,
