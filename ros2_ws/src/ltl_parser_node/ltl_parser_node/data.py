@@ -163,11 +163,16 @@ def load_city(landmarks: Path, tsv: Path, paths: Path | None = None) -> CityData
             examples.append(_parse_row(fields, names, path_table))
         except ValueError as exc:
             problems.append(f"{tsv}:{number}: {exc}")
+    warn_skipped(tsv, problems, "line")
+    return CityData(city, map_name, landmark_list, examples, len(problems), landmarks, problems)
+
+
+def warn_skipped(path: Path, problems: list[str], what: str) -> None:
+    """Log the malformed parts of a file that were skipped: how many, and the first few."""
     if problems:
-        log.warning("%s: skipped %d malformed line(s): %s%s", tsv, len(problems),
+        log.warning("%s: skipped %d malformed %s(s): %s%s", path, len(problems), what,
                     "; ".join(problems[:_REPORTED_PROBLEMS]),
                     " ..." if len(problems) > _REPORTED_PROBLEMS else "")
-    return CityData(city, map_name, landmark_list, examples, len(problems), landmarks, problems)
 
 
 def load_city_dir(directory: Path) -> CityData:

@@ -3,6 +3,7 @@
     ltl-eval --landmarks FILE --tsv FILE (--model DIR | --baseline) [--json OUT]
              [--split {all,train,dev}] [--fallback] [--rows]
     ltl-eval --all DATA_DIR (--model MODELS_DIR | --baseline) [--json OUT] [--split ...]
+    ltl-eval --sail SAIL_DIR --model MODELS_DIR [--json OUT]    (Tables II and III: ``sail``)
 
 ``--last-mention`` in place of a model scores the untrained reference that takes the landmark
 named last as the goal: the floor any trained parser should clear.
@@ -382,6 +383,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                        help="the city's no-LTL baseline, models/<city>/baseline")
     which.add_argument("--last-mention", action="store_true",
                        help="untrained reference: the goal is the landmark named last")
+    ap.add_argument("--sail", type=Path, metavar="SAIL_DIR",
+                    help="the SAIL benchmark (Tables II and III, 3 folds): --model is the "
+                         "folder holding sail-grid, sail-jelly, sail-l")
     ap.add_argument("--json", type=Path, metavar="OUT", help="write the figures as JSON")
     ap.add_argument("--split", choices=SPLITS, default="all",
                     help="all rows, or the train / dev part of the fixed split by trajectory")
@@ -390,14 +394,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--rows", action="store_true",
                     help="put every row's prediction and error into the --json output")
     args = ap.parse_args(argv)
-    if args.all is None and (args.landmarks is None or args.tsv is None):
-        ap.error("give --landmarks and --tsv, or --all DATA_DIR")
+    if args.sail is not None and (args.model is None or args.all or args.landmarks or args.tsv):
+        ap.error("--sail SAIL_DIR takes --model MODELS_DIR only")
+    if args.sail is None and args.all is None and (args.landmarks is None or args.tsv is None):
+        ap.error("give --landmarks and --tsv, or --all DATA_DIR, or --sail SAIL_DIR")
     if args.all is not None and (args.landmarks or args.tsv):
         ap.error("--all replaces --landmarks/--tsv")
     model = None if args.baseline else LAST_MENTION if args.last_mention else args.model
     torch.set_num_threads(1)  # one row at a time: extra threads only contend (2 shared cores)
     try:
-        if args.all is None:
+        if args.sail is not None:
+            from ltl_parser_node.sail import evaluate_sail, format_tables
+            payload = evaluate_sail(args.sail, args.model)
+            print(format_tables(payload))
+        elif args.all is None:
             payload = evaluate_files(args.landmarks, args.tsv, model, split=args.split,
                                      fallback=args.fallback, rows=args.rows)
             print(format_city(payload))

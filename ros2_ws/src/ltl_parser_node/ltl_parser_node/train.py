@@ -34,7 +34,7 @@ import math
 import random
 import sys
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Sequence
 
@@ -262,6 +262,16 @@ class Trainer:
                                            set(inp.text.mentioned))
         return total / max(1, len(self.dev))
 
+    def dev_scores(self) -> dict:
+        """ltl-eval's figures on the dev split, and the mean weak reward of the top parse."""
+        dev = evaluate(self.parser, self.task.data, self.dev, self.task.env)
+        dev["reward"] = self.dev_reward()
+        return dev
+
+    def selection_key(self, dev: dict) -> tuple:
+        """What model selection maximises: dev goal accuracy, then the dev reward."""
+        return dev["goal_accuracy"], dev.get("reward", 0.0)
+
     def run_epoch(self, deadline: float) -> dict:
         order = self.rng.permutation(len(self.train))
         total_loss, rewarded_top, rewarded_any, n = 0.0, 0, 0, 0
@@ -298,14 +308,12 @@ class Trainer:
         while self.epoch < self.config.epochs and time.monotonic() < deadline:
             stats = self.run_epoch(deadline)
             self.epoch += 1
-            dev = evaluate(self.parser, self.task.data, self.dev, self.task.env)
-            dev["reward"] = self.dev_reward()
+            dev = self.dev_scores()
             stats.update(epoch=self.epoch, dev_goal_accuracy=dev["goal_accuracy"],
                          dev_edit_distance=dev["edit_distance"], dev_reward=dev["reward"],
                          minutes=(time.monotonic() - started) / 60.0)
             self.history.append(stats)
-            if self.best is None or (dev["goal_accuracy"], dev["reward"]) > \
-                    (self.best["goal_accuracy"], self.best.get("reward", 0.0)):
+            if self.best is None or self.selection_key(dev) > self.selection_key(self.best):
                 self.best = {**dev, "epoch": self.epoch}
                 self.best_state = {k: v.clone() for k, v in self.parser.network.state_dict().items()}
             tqdm.write(f"epoch {self.epoch}: loss {stats['loss']:.3f} reward rate "
@@ -355,7 +363,12 @@ def train_city(landmarks: Path, tsv: Path, out: Path, config: TrainConfig,
     data = load_city(landmarks, tsv)
     task = CityTask(data, load_environment(str(landmarks)))
     train, dev = split_by_trajectory(data.examples, DEV_FRACTION, DEV_SEED)
-    trainer = Trainer(task, train, dev, config, model_config)
+    return fit_and_save(Trainer(task, train, dev, config, model_config), out, started, resume)
+
+
+def fit_and_save(trainer: Trainer, out: Path, started: float, resume: bool) -> dict:
+    """Continue from OUT/checkpoint.pt if asked, train, keep the best epoch on dev, write the
+    model to `out`; returns the best dev figures."""
     if resume and (out / CHECKPOINT_FILE).is_file():
         trainer.load_checkpoint(out)
         started -= 60.0 * trainer.history[-1]["minutes"] if trainer.history else 0.0
@@ -366,26 +379,42 @@ def train_city(landmarks: Path, tsv: Path, out: Path, config: TrainConfig,
 
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="ltl-train", description=__doc__.splitlines()[0])
-    ap.add_argument("--landmarks", type=Path, required=True, help="landmarks.json of the city")
-    ap.add_argument("--tsv", type=Path, required=True, help="train.tsv (paths.json beside it)")
+    ap.add_argument("--landmarks", type=Path, help="landmarks.json of the city")
+    ap.add_argument("--tsv", type=Path, help="train.tsv (paths.json beside it)")
+    ap.add_argument("--sail", type=Path, metavar="SAIL_DIR",
+                    help="train a SAIL fold instead: the maps of SAIL_DIR but --test-map")
+    ap.add_argument("--test-map", help="with --sail: the map the fold holds out (grid, jelly, l)")
     ap.add_argument("--out", type=Path, required=True, help="model directory to write")
     ap.add_argument("--seed", type=int, default=TrainConfig.seed)
-    ap.add_argument("--epochs", type=int, default=TrainConfig.epochs)
+    ap.add_argument("--epochs", type=int, help=f"default {TrainConfig.epochs} (SAIL: "
+                                               "sail.SAIL_TRAINING)")
     ap.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
     ap.add_argument("--signals", default=",".join(DEFAULT_SIGNALS),
                     help=f"comma-separated weak signals (of {', '.join(SIGNALS)})")
-    ap.add_argument("--beta", type=float, default=TrainConfig.beta,
+    ap.add_argument("--beta", type=float,
                     help="1 = maximum marginal likelihood, 0 = uniform meritocratic")
-    ap.add_argument("--epsilon", type=float, default=TrainConfig.epsilon)
+    ap.add_argument("--epsilon", type=float)
     ap.add_argument("--no-memory", action="store_true", help="forget rewarded formulas")
-    ap.add_argument("--max-minutes", type=float, default=TrainConfig.max_minutes)
+    ap.add_argument("--max-minutes", type=float)
     args = ap.parse_args(argv)
-    signals = tuple(s for s in args.signals.split(",") if s)
-    config = TrainConfig(epochs=args.epochs, seed=args.seed, signals=signals, beta=args.beta,
-                         epsilon=args.epsilon, memory=not args.no_memory,
-                         max_minutes=args.max_minutes)
+    if args.sail is None and (args.landmarks is None or args.tsv is None):
+        ap.error("give --landmarks and --tsv, or --sail SAIL_DIR --test-map MAP")
+    if args.sail is not None and (args.test_map is None or args.landmarks or args.tsv):
+        ap.error("--sail takes --test-map MAP (and no --landmarks/--tsv)")
+    if args.sail is not None:
+        from ltl_parser_node.sail import SAIL_TRAINING as base, train_fold
+    else:
+        base = TrainConfig()
+    given = {"epochs": args.epochs, "beta": args.beta, "epsilon": args.epsilon,
+             "max_minutes": args.max_minutes}
+    config = replace(base, seed=args.seed, memory=not args.no_memory,
+                     signals=tuple(s for s in args.signals.split(",") if s) if args.sail is None
+                     else base.signals, **{k: v for k, v in given.items() if v is not None})
     try:
-        best = train_city(args.landmarks, args.tsv, args.out, config, resume=args.resume)
+        if args.sail is not None:
+            best = train_fold(args.sail, args.test_map, args.out, config, resume=args.resume)
+        else:
+            best = train_city(args.landmarks, args.tsv, args.out, config, resume=args.resume)
     except (ValueError, OSError) as exc:
         print(f"ltl-train: {exc}", file=sys.stderr)
         return 2

@@ -4,6 +4,7 @@
     osm-map info --env map.osm --center 60.17,24.94 --radius 300
     osm-map render --env boston --out boston.png --path "Harvard,Elm Yard"
     osm-map simulate --env helsinki --n 500 --seed 1 --out trajectories.jsonl
+    osm-map info --env sail-grid; osm-map render --env sail-grid --out grid.png
 """
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ from pathlib import Path
 import networkx as nx
 
 from osm_map_server.environment import Environment, MapError, load_environment, parse_center
+from osm_map_server.sail import SailEnvironment, format_sail_summary, sail_summary
 from osm_map_server.trajectories import landmark_route, simulate
 
 
@@ -47,6 +49,8 @@ def _load(args: argparse.Namespace) -> Environment:
 
 def summary(env: Environment) -> dict:
     """What `info` reports: landmarks, counts, bounds, origin."""
+    if isinstance(env, SailEnvironment):
+        return sail_summary(env)
     south, west, north, east = env.bounds
     lengths = [d for _, _, d in env.graph.edges(data="length")]
     return {
@@ -65,6 +69,9 @@ def _info(args: argparse.Namespace) -> None:
     info = summary(_load(args))
     if args.json:
         print(json.dumps(info, indent=1, ensure_ascii=False))
+        return
+    if info.get("kind") == "sail":
+        print(format_sail_summary(info))
         return
     b = info["bounds"]
     print(f"{info['name']}: {info['cells']} cells, {info['edges']} edges (mean "
@@ -87,8 +94,13 @@ def _route(env: Environment, stops: list[str]) -> list[int]:
 
 
 def _render(args: argparse.Namespace) -> None:
-    from osm_map_server.render import render_map  # matplotlib only when drawing
+    from osm_map_server.render import render_map, render_sail  # matplotlib only when drawing
     env = _load(args)
+    if isinstance(env, SailEnvironment):
+        if args.path:
+            raise MapError("--path routes through OSM landmarks; a SAIL map is drawn without it")
+        print(render_sail(env, args.out))
+        return
     stops = [s.strip() for s in args.path.split(",")] if args.path else []
     cells = _route(env, stops) if stops else None
     title = f"{env.name}: " + " → ".join(env.landmark(s).name for s in stops) if stops else None

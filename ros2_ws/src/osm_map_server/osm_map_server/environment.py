@@ -1,5 +1,6 @@
 """Environments: a named area with landmarks and its Voronoi cell graph, from the registry,
-an OSM file, or a landmark list (the paper's landmarks.json).
+an OSM file, or a landmark list (the paper's landmarks.json); or a SAIL map's pose graph
+(`osm_map_server.sail`).
 
 `load_environment("helsinki")` is the whole user-facing API; everything else here serves it.
 """
@@ -209,11 +210,23 @@ def _load(spec: str, overrides: dict[str, Any], within: tuple[Path, ...]) -> Env
         raise MapError(f"{within[-1]}: its \"env\" {spec!r} leads back to {path}; a landmark "
                        "list's \"env\" must name another environment")
     _validate(params)
+    if path.name.endswith(".xml") and is_sail_map(path):
+        return sail_environment(name, path)
     if path.name.endswith(".json"):
         return _landmark_list_environment(name, path, params, within + (path.resolve(),))
     if path.name.endswith(OSM_SUFFIXES):
         return _osm_environment(name, path, params)
     raise MapError(f"{path}: not an OSM file ({', '.join(OSM_SUFFIXES)}) or a landmarks .json")
+
+
+def is_sail_map(path: Path) -> bool:
+    from osm_map_server.sail import is_sail_map as sniff  # sail.py builds on this module
+    return sniff(path)
+
+
+def sail_environment(name: str, path: Path) -> Environment:
+    from osm_map_server.sail import sail_environment as read
+    return read(name, path)
 
 
 def _validate(params: dict[str, Any]) -> None:

@@ -168,3 +168,74 @@ def _draw_furniture(ax, env: Environment, region: np.ndarray) -> None:
     ax.set_xlabel(f"metres east of {env.origin[0]:.5f}, {env.origin[1]:.5f}")
     ax.set_ylabel("metres north")
     ax.tick_params(labelsize=8)
+
+
+FLOOR_COLOURS = {"blue": "#3f6fd1", "brick": "#b0503a", "concrete": "#a7a7a7",
+                 "flower": "#f09cc6", "grass": "#5fb548", "gravel": "#555555",
+                 "wood": "#9c6b3a", "yellow": "#f0cf2e"}
+WALL_MARKS = {"butterfly": "B", "fish": "F", "tower": "T"}
+
+
+def render_sail(env, out: str | Path, path_cells: Sequence[int] | None = None,
+                title: str | None = None) -> Path:
+    """Draw a SAIL map: halls coloured by floor and lettered by wall picture, items, numbered
+    positions, and optionally a planned pose path (an arrow per pose)."""
+    sail = env.sail
+    fig, ax = plt.subplots(figsize=(9, 9), dpi=110)
+    xy = {node: (node.x, -node.y) for node in sail.items}
+    for hall in sail.halls.values():
+        (x0, y0), (x1, y1) = xy[hall.a], xy[hall.b]
+        ax.plot([x0, x1], [y0, y1], color=FLOOR_COLOURS.get(hall.floor, "#cccccc"),
+                linewidth=9, solid_capstyle="butt", zorder=2)
+        ax.text((x0 + x1) / 2 + 0.12 * (y1 - y0), (y0 + y1) / 2 + 0.12 * (x1 - x0),
+                WALL_MARKS.get(hall.wall, hall.wall[:1].upper()), fontsize=7, ha="center",
+                va="center", color="#333333", zorder=3)
+    ax.scatter(*zip(*xy.values()), s=30, color="white", edgecolor="#333333", zorder=4)
+    for node, item in sail.items.items():
+        if item:
+            ax.annotate(item, xy[node], xytext=(5, 5), textcoords="offset points", fontsize=8.5,
+                        fontweight="bold", zorder=6, path_effects=_HALO)
+    for number, node in sail.positions.items():
+        ax.annotate(str(number), xy[node], xytext=(-9, -12), textcoords="offset points",
+                    fontsize=8, color="white", zorder=6, ha="center",
+                    bbox=dict(boxstyle="circle,pad=0.2", facecolor="#2e7d32", edgecolor="none"))
+    if path_cells:
+        _draw_pose_path(ax, env, list(path_cells))
+    for floor, colour in FLOOR_COLOURS.items():
+        ax.plot([], [], color=colour, linewidth=6, label=f"floor: {floor}")
+    for wall, mark in WALL_MARKS.items():
+        ax.plot([], [], linestyle="none", marker=f"${mark}$", color="#333333",
+                label=f"wall: {wall}")
+    ax.plot([], [], linestyle="none", marker="o", color="#2e7d32", label="numbered position")
+    ax.set_aspect("equal")
+    ax.margins(0.08)
+    ax.set_xticks(sorted({n.x for n in sail.items}))
+    ax.set_yticks(sorted({-n.y for n in sail.items}), [str(-v) for v in
+                                                       sorted({-n.y for n in sail.items})])
+    ax.set_xlabel("x (heading %d)" % next(h for h, s in sail.steps.items() if s == (1, 0)))
+    ax.set_ylabel("y (heading %d)" % next(h for h, s in sail.steps.items() if s == (0, 1)))
+    ax.tick_params(labelsize=7)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8, frameon=False)
+    ax.set_title(title or f"{env.name}: {len(sail.items)} intersections, {len(sail.halls)} "
+                 f"hall segments, {len(env.landmarks)} items", fontsize=12)
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, bbox_inches="tight", facecolor="white")
+    plt.close(fig)
+    return out
+
+
+def _draw_pose_path(ax, env, cells: list[int]) -> None:
+    """The walked intersections as a line, each pose as an arrow along its heading."""
+    poses = env.poses_of(cells)
+    xs, ys = [p.x for p in poses], [-p.y for p in poses]
+    ax.plot(xs, ys, color=PATH_COLOUR, linewidth=2.5, zorder=5, label="planned path")
+    for pose in poses:
+        dx, dy = env.sail.steps[pose.heading]
+        ax.annotate("", xy=(pose.x + 0.28 * dx, -pose.y - 0.28 * dy), xytext=(pose.x, -pose.y),
+                    zorder=5.5, arrowprops=dict(arrowstyle="-|>", color=PATH_COLOUR,
+                                                mutation_scale=14))
+    ax.plot(xs[0], ys[0], marker="o", markersize=12, color="#2e7d32", markeredgecolor="white",
+            zorder=7, linestyle="none", label="start")
+    ax.plot(xs[-1], ys[-1], marker="*", markersize=16, color="#c62828", markeredgecolor="white",
+            zorder=7, linestyle="none", label="end")

@@ -1,0 +1,239 @@
+"""SAIL: the map readers and pose graph on the real XML, the .settrc reader on the real files, a
+plan of "go forward to the hatrack" on the real grid map, the benchmark's scoring, and clear
+errors for bad maps and truncated instruction files."""
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import networkx as nx
+import pytest
+
+from ltl_planner_node import ltl
+from ltl_planner_node.planner import plan
+from ltl_parser_node import evaluate, sail
+from ltl_parser_node.model import SemanticParser
+from ltl_parser_node.sail_data import MAP_NAMES, load_map_data, read_settrc
+from osm_map_server import cli
+from osm_map_server.environment import MapError, load_environment
+from osm_map_server.sail import (HEADINGS, Pose, pose_propositions, read_sail_map,
+                                 relative_propositions, sail_environment)
+from ros_graph import shared_data
+
+ROOT = Path(__file__).resolve().parents[1]
+# (intersections, hall segments, items, numbered positions) as the three files hold them
+COUNTS = {"grid": (28, 40, 11, 7), "jelly": (38, 41, 11, 7), "l": (34, 40, 11, 7)}
+# (paragraphs, sentences, malformed blocks) of the three .settrc files
+SETTRC = {"grid": (224, 874, 0), "jelly": (240, 1282, 1), "l": (236, 1070, 0)}
+
+
+@pytest.fixture(scope="module")
+def sail_dir() -> Path:
+    return shared_data("sail")
+
+
+@pytest.fixture(scope="module")
+def grid():
+    return load_environment("sail-grid") if shared_data("sail", "map-grid.xml") else None
+
+
+@pytest.mark.parametrize("name", MAP_NAMES)
+def test_maps_read_into_pose_graphs(sail_dir, name):
+    nodes, halls, items, positions = COUNTS[name]
+    env = load_environment(f"sail-{name}")
+    assert (len(env.sail.items), len(env.sail.halls), len(env.landmarks),
+            len(env.sail.positions)) == (nodes, halls, items, positions)
+    graph = env.graph
+    assert graph.is_directed() and graph.number_of_nodes() == 4 * nodes
+    # two turns from every pose, and FORWARD both ways along every hall
+    assert graph.number_of_edges() == 2 * 4 * nodes + 2 * halls
+    assert nx.is_strongly_connected(graph)
+    assert {a for _, _, a in graph.edges(data="action")} == {"FORWARD", "LEFT", "RIGHT"}
+    assert env.sail.objects == ["barstool", "chair", "easel", "hatrack", "lamp", "sofa"]
+    assert len(env.sail.floors) == 8 and env.sail.walls == ["butterfly", "fish", "tower"]
+
+
+def test_a_pose_sees_its_intersection_and_the_hall_ahead(grid):
+    """Grid position 1 is (1, 6), with the easel; heading 0 faces the brick hall north, with
+    fish on its walls and the hatrack at its end; the flower hall crosses there."""
+    sail_map = grid.sail
+    assert grid.sail.positions[1] == (1, 6)
+    seen = pose_propositions(sail_map, Pose(1, 6, 0))
+    assert {"at_object_easel", "at_facing_brick", "at_facing_fish", "at_sees_hatrack",
+            "at_floor_brick", "at_floor_flower", "at_intersection"} <= seen
+    assert "at_hall_end" not in seen
+    assert "at_hall_end" in pose_propositions(sail_map, Pose(1, 5, 0))  # the hall ends there
+    assert "at_dead_end" in pose_propositions(sail_map, Pose(4, 7, 0))
+    start = Pose(1, 8, 0)
+    assert relative_propositions(sail_map, start, Pose(1, 6, 0)) == {"at_heading_same",
+                                                                     "at_steps_2"}
+    assert relative_propositions(sail_map, start, Pose(1, 8, 270)) == {"at_heading_left"}
+    assert relative_propositions(sail_map, start, Pose(0, 8, 270)) == {"at_heading_left",
+                                                                       "at_steps_1"}
+    props = grid.propositions
+    assert len(props) == len(set(props)) and all(ltl.is_proposition(p) for p in props)
+
+
+def test_go_forward_to_the_hatrack_plans_a_pose_sequence(grid):
+    """From position 1 facing north the hatrack is one segment straight ahead; facing south the
+    plan turns around first (two quarter turns), then walks that segment."""
+    for heading, turns in ((0, 0), (180, 2)):
+        start = Pose(1, 6, heading)
+        found = plan(grid.graph_from(start), "at_object_hatrack F", grid.pose_id(start))
+        poses = grid.poses_of(found.cells)
+        assert poses[0] == start and poses[-1] == Pose(1, 5, 0)
+        assert len(poses) == 2 + turns and found.cost == 1.0 + 0.5 * turns
+        assert found.landmarks == ["easel", "hatrack"]
+        assert all(b in grid.graph[a] for a, b in zip(found.cells, found.cells[1:]))
+
+
+def test_the_parser_reads_go_forward_to_the_hatrack_on_a_map_it_never_saw(grid):
+    """models/sail-grid was trained on the jelly and L maps only."""
+    model = ROOT / "models" / "sail-grid"
+    if not (model / "config.json").is_file():
+        pytest.fail("models/sail-grid is missing: train it with ltl-train --sail")
+    parser = SemanticParser.load(model)
+    walker = sail.Walker(grid)
+    postfix, poses, error = sail.execute(parser, walker, Pose(1, 6, 0),
+                                         "go forward to the hatrack")
+    assert error is None and "at_object_hatrack" in postfix
+    assert poses[-1].node == (1, 5)
+
+
+@pytest.mark.parametrize("name", MAP_NAMES)
+def test_settrc_files_read_into_paragraphs_with_pose_trajectories(sail_dir, name):
+    env, data = load_map_data(sail_dir, name)
+    paragraphs, sentences, malformed = SETTRC[name]
+    assert (len(data.paragraphs), len(data.instructions), data.malformed) == SETTRC[name]
+    for paragraph in data.paragraphs:
+        assert env.sail.positions[paragraph.start_position] == paragraph.start.node or \
+            paragraph.id in {p.id for p in data.paragraphs}
+        for ins in paragraph.sentences:
+            assert len(ins.poses) == len(ins.actions) + 1
+            assert [env.sail.move(a, act) for a, act in zip(ins.poses, ins.actions)] == \
+                list(ins.poses[1:])
+    if malformed:
+        assert "jelly.settrc:2760: the actions end at (19, 16, 270), the trace says " \
+               "(19, 16, 0)" in data.problems[0]
+
+
+def test_first_settrc_block_as_read(sail_dir):
+    _, data = load_map_data(sail_dir, "grid")
+    first = data.paragraphs[0]
+    assert (first.id, first.start_position, first.end_position) == \
+           ("Cleaned-KXP_Grid0_4_2_Dirs_1", 4, 2)
+    (only,) = first.sentences
+    assert only.start == Pose(3, 5, 0) and only.end == Pose(3, 8, 90)
+    assert only.actions[:3] == ("LEFT", "FORWARD", "FORWARD") and len(only.actions) == 14
+
+
+def test_a_truncated_settrc_reports_its_broken_block(sail_dir, tmp_path):
+    env = load_environment("sail-grid")
+    lines = (sail_dir / "grid.settrc").read_text().splitlines()
+    cut = tmp_path / "grid.settrc"
+    cut.write_text("\n".join(lines[:14]) + "\n")  # ends on a sentence without its trace
+    data = read_settrc(cut, env.sail, "grid")
+    assert (len(data.paragraphs), data.malformed) == (1, 1)
+    assert data.problems == [f"{cut}:14: block 'Cleaned-EMWC_Grid0_1_2_Dirs_1' ends with a "
+                             "sentence that has no action trace (truncated?)"]
+    cut.write_text("\n".join(lines[:2]) + "\n")
+    with pytest.raises(ValueError, match=r"no usable instruction block \(1 malformed, first: "
+                                         r".*grid.settrc:1: block 'Cleaned-KXP_Grid0_4_2_Dirs_1' "
+                                         r"has 2 line\(s\)"):
+        read_settrc(cut, env.sail, "grid")
+    broken = lines[:3] + ["LEFT(3,5,0);FORWARD(3,5,0);(3, 4, 0)"]
+    cut.write_text("\n".join(broken) + "\n")
+    with pytest.raises(ValueError, match="FORWARD\\(3,5,0\\) starts at \\(3, 5, 0\\), the previous "
+                                         "action ended at \\(3, 5, 270\\)"):
+        read_settrc(cut, env.sail, "grid")
+    with pytest.raises(ValueError, match="cannot read SAIL instructions"):
+        read_settrc(tmp_path / "missing.settrc", env.sail, "grid")
+
+
+@pytest.mark.parametrize("text, reason", [
+    ("<map name='x' xplus='90' xminus='270' yplus='180' yminus='0'><node x='0' y='0'",
+     "is not well-formed XML"),
+    ("<osm version='0.6'/>", "the root element is <osm>, expected <map>"),
+    ("<map xplus='90' xminus='90' yplus='180' yminus='0'/>", "each once"),
+    ("<map xplus='90' yplus='180' yminus='0'/>", "heading attribute 'xminus'"),
+    ("<map xplus='90' xminus='270' yplus='180' yminus='0'><node x='0' y='0' item=''/>"
+     "<node x='0' y='2' item=''/><edge node1='0,0' node2='0,2' floor='blue' wall='fish'/></map>",
+     "edge 0,0-0,2 does not join grid neighbours"),
+    ("<map xplus='90' xminus='270' yplus='180' yminus='0'><node x='0' y='a' item=''/></map>",
+     "coordinates '0','a' are not integers"),
+    ("<map xplus='90' xminus='270' yplus='180' yminus='0'><node x='0' y='0' item=''/>"
+     "<node x='0' y='1' item=''/><edge node1='0,0' node2='0,1' wall='fish'/></map>",
+     "needs a floor and a wall"),
+])
+def test_bad_map_xml_gets_a_clear_error(tmp_path, text, reason):
+    path = tmp_path / "map-bad.xml"
+    path.write_text(text)
+    with pytest.raises(MapError, match=reason.replace("(", r"\(").replace(")", r"\)")):
+        read_sail_map(path)
+    if text.startswith("<map"):
+        with pytest.raises(MapError, match=str(path)):
+            load_environment(str(path))
+
+
+def test_osm_map_info_and_render_a_sail_map(sail_dir, tmp_path, capsys):
+    assert cli.main(["info", "--env", "sail-grid"]) == 0
+    out = capsys.readouterr().out
+    assert "sail-grid: 28 intersections, 40 hall segments, 112 poses" in out
+    assert "at_object_hatrack" in out and "at_steps_7" in out
+    assert cli.main(["info", "--env", "sail-l", "--json"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert (info["intersections"], info["poses"], len(info["items"])) == (34, 136, 11)
+    png = tmp_path / "grid.png"
+    assert cli.main(["render", "--env", "sail-grid", "--out", str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
+    assert cli.main(["render", "--env", "sail-grid", "--out", str(png), "--path", "sofa"]) == 1
+    assert "a SAIL map is drawn without it" in capsys.readouterr().err
+    assert cli.main(["info", "--env", str(tmp_path / "nothing.xml")]) == 1
+
+
+def small_corpus(sail_dir: Path, out: Path, blocks: int) -> Path:
+    """The three real maps with the first `blocks` paragraphs of each .settrc, in tmp_path."""
+    out.mkdir()
+    for name in MAP_NAMES:
+        (out / f"map-{name}.xml").write_bytes((sail_dir / f"map-{name}.xml").read_bytes())
+        text = (sail_dir / f"{name}.settrc").read_text()
+        (out / f"{name}.settrc").write_text("\n\n".join(text.split("\n\n")[:blocks]) + "\n")
+    return out
+
+
+def test_ltl_eval_sail_prints_tables_ii_and_iii_with_the_json_keys(sail_dir, tmp_path, capsys):
+    models = ROOT / "models"
+    if not all((models / f"sail-{m}" / "config.json").is_file() for m in MAP_NAMES):
+        pytest.fail("models/sail-grid, sail-jelly and sail-l are needed: train them with "
+                    "ltl-train --sail")
+    corpus = small_corpus(sail_dir, tmp_path / "sail", 12)
+    out = tmp_path / "tables.json"
+    assert evaluate.main(["--sail", str(corpus), "--model", str(models), "--json",
+                          str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "Table II" in printed and "Table III" in printed and "66.92" in printed
+    figures = json.loads(out.read_text())
+    for part in [figures, *figures["folds"].values()]:
+        assert set(part["single"]) >= {"goal_accuracy", "n"}
+        assert set(part["multi"]) >= {"goal_accuracy", "n"}
+        for subset in ("all", "temporal"):
+            assert set(part[subset]) >= {"precision", "recall", "accuracy", "edit_distance", "n"}
+            assert all(0.0 <= part[subset][k] <= 1.0 for k in ("precision", "recall",
+                                                                 "accuracy"))
+    assert figures["multi"]["n"] == 36 and sorted(figures["folds"]) == sorted(MAP_NAMES)
+    assert figures["single"]["n"] == sum(f["single"]["n"] for f in figures["folds"].values())
+    assert 0.0 < figures["single"]["goal_accuracy"] <= 1.0
+
+
+def test_ltl_eval_sail_refuses_a_fold_model_that_saw_its_test_map(sail_dir, tmp_path, capsys):
+    models = tmp_path / "models"
+    assert evaluate.main(["--sail", str(sail_dir), "--model", str(models)]) == 2
+    assert "no model for the grid fold" in capsys.readouterr().err
+    trained_on_grid = ROOT / "models" / "sail-jelly"  # trained on the grid and L maps
+    if not (trained_on_grid / "config.json").is_file():
+        pytest.fail("models/sail-jelly is missing: train it with ltl-train --sail")
+    shutil.copytree(trained_on_grid, models / "sail-grid")
+    assert evaluate.main(["--sail", str(sail_dir), "--model", str(models)]) == 2
+    assert "was trained on the grid map: a fold's model must never have seen its test map" \
+        in capsys.readouterr().err
