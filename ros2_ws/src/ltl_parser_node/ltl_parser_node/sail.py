@@ -151,7 +151,8 @@ class SailRewarder:
 
     def reward(self, example: SailExample, postfix: str, mentioned: set[str]) -> float:
         """0 unless the trace satisfies the formula, its plan ends at the follower's end pose and
-        every named proposition it uses (a numbered position) is one the sentence names."""
+        every named proposition it uses (a numbered position, an item here) is one the sentence
+        names."""
         walker, ins = self.walkers[example.map_name], example.instruction
         formula = ltl.parse_postfix(postfix)
         if (ltl.propositions(formula) & self.named) - mentioned or \

@@ -15,7 +15,8 @@ turns `TURN_COST`, so the cheapest plan walks the fewest segments and then turns
 Propositions name what a pose sees (decided from the three maps: every item, floor and wall
 appears in each of them):
 
-- ``at_object_<item>``: the pose's intersection holds the item;
+- ``at_object_<item>``: the pose's intersection holds the item (named by the item's name for
+  the parser, `spoken_names`);
 - ``at_sees_<item>``: the item stands further along the hall ahead (in the line of sight);
 - ``at_floor_<floor>``, ``at_wall_<wall>``: a hall with that floor / wall meets the intersection
   ("the intersection with the brick hall");
@@ -284,14 +285,20 @@ NUMBER_WORDS = ("zero", "one", "two", "three", "four", "five", "six", "seven", "
 def spoken_names(props: Iterable[str]) -> dict[str, list[str]]:
     """{proposition: names} for the parser's name matcher: a numbered position is said
     "position 5" or "position five" (written as one word, so that neither "position" nor
-    "five" alone is a partial name of it); what a pose sees has no single name ("blue" is the
-    floor here, or the hall ahead), so those are learnt from the words around them."""
+    "five" alone is a partial name of it); an item at the pose's intersection by the item's
+    name ("the hatrack", "the hat rack"), so the parser copies the item it reads rather than
+    learning each item word apart. The rest has no single name ("blue" is the floor here, or
+    the hall ahead; "the sofa" is here or further down the hall), so those are learnt from the
+    words around them."""
     names: dict[str, list[str]] = {}
     for prop in props:
         number = prop.removeprefix("at_position_")
+        item = prop.removeprefix("at_object_")
         if number != prop and number.isdigit():
             spelled = [NUMBER_WORDS[int(number)]] if int(number) < len(NUMBER_WORDS) else []
             names[prop] = [f"position{n}" for n in [number, *spelled]]
+        elif item != prop:
+            names[prop] = [item]
         else:
             names[prop] = []
     return names
