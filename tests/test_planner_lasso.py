@@ -11,7 +11,7 @@ import networkx as nx
 import pytest
 
 from ltl_lasso_reference import holds_on_lasso
-from ltl_planner_node import ltl, planner
+from ltl_planner_node import budget, ltl, planner
 from ltl_planner_node.planner import PlanningError, plan, trace
 from test_planner import grid_map, labelled_graph, random_cases
 
@@ -139,7 +139,7 @@ def test_the_deadline_ends_a_search_with_a_clear_error(monkeypatch):
     """A search far larger than its deadline: the clock is the planner's own, advanced 1 ms at
     every look, so the test does not depend on this machine's speed."""
     clock = itertools.count()
-    monkeypatch.setattr(planner.time, "monotonic", lambda: next(clock) / 1000)
+    monkeypatch.setattr(budget.time, "monotonic", lambda: next(clock) / 1000)
     graph = grid_map(40, {(39, 39): "Far", (0, 39): "Side", (39, 0): "Other"})
     task = "at_side F at_far F & at_other F &"  # 3,275 expansions to the optimum
     with pytest.raises(PlanningError, match=r"search budget exhausted after 0\.\d\d s "

@@ -25,19 +25,22 @@ from __future__ import annotations
 import heapq
 import itertools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Iterable, Sequence
 
 import numpy as np
 from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra
+from scipy.sparse.csgraph import connected_components, dijkstra
 
 from . import ltl
+from .budget import SearchCut
 
 if TYPE_CHECKING:
-    from .planner import Budget, MapIndex
+    from .budget import Budget
+    from .planner import MapIndex
 
 EMPTY: frozenset[str] = frozenset()
+TINY = 1e-9  # metres standing for a 0 m move in scipy's graphs, which drop explicit zeros
 
 
 @dataclass(frozen=True)
@@ -105,7 +108,7 @@ def _every_cell(index: "MapIndex", relevant: frozenset[str], start: int) -> KeyG
 
 
 def _map_keys(index: "MapIndex", relevant: frozenset[str], start: int) -> KeyGraph:
-    cells = sorted({c for c in index.cells if index.labels[c] & relevant} | {start})
+    cells = sorted({c for p in relevant for c in index.cells_with.get(p, ())} | {start})
     key = {c: i for i, c in enumerate(cells)}
     void = len(cells)  # "an unlabelled cell, forever": reads the empty state, only hovers
     via = _paths_through_unlabelled(index, cells)
@@ -128,44 +131,40 @@ def _paths_through_unlabelled(index: "MapIndex", keys: list[int]
                               ) -> list[dict[int, tuple[float, tuple[int, ...]]]]:
     """For each key, the shortest path to every key whose inner cells are all non-keys (at
     least one): {target key: (metres, cells after the source)}. One Dijkstra from all keys on
-    a graph where each key is split into a source copy (edges out) and a sink copy (edges in),
-    so that no path passes through a key."""
-    key = {c: i for i, c in enumerate(keys)}
-    free = [c for c in index.cells if c not in key]
-    number = {c: i for i, c in enumerate(free)}
-    n_free, n_keys = len(free), len(keys)
-    rows, cols, lengths = [], [], []
-    def edge(a: int, b: int, length: float) -> None:
-        rows.append(a)
-        cols.append(b)
-        lengths.append(max(length, 1e-9))  # scipy drops explicit zeros: keep 0 m edges
-    for u, v, length in index.edges:
-        for a, b in ((u, v),) if index.directed else ((u, v), (v, u)):
-            if a in number and b in number:
-                edge(number[a], number[b], length)
-            elif a in key and b in number:
-                edge(n_free + key[a], number[b], length)  # out of a key
-                edge(number[b], n_free + n_keys + key[a], length)  # into a key
-    size = n_free + 2 * n_keys
+    the map's moves (by cell position) where each key is split into a source copy (moves out)
+    and a sink copy (moves in), so that no path passes through a key."""
+    size, n_keys = len(index.cells), len(keys)
+    tail, head, lengths = index.arcs()
+    key_id = np.full(size, -1)
+    key_id[[index.position[c] for c in keys]] = np.arange(n_keys)
+    out_of_key, into_key = key_id[tail] >= 0, key_id[head] >= 0
+    free = ~out_of_key & ~into_key
+    leaving, entering = out_of_key & ~into_key, ~out_of_key & into_key
+    rows = np.concatenate([tail[free], size + key_id[tail[leaving]], tail[entering]])
+    cols = np.concatenate([head[free], head[leaving], size + n_keys + key_id[head[entering]]])
+    metres = np.concatenate([lengths[free], lengths[leaving], lengths[entering]])
     found: list[dict[int, tuple[float, tuple[int, ...]]]] = [{} for _ in keys]
-    if not rows:
+    if not len(rows):
         return found
-    matrix = csr_matrix((lengths, (rows, cols)), shape=(size, size))
-    dist, pred = dijkstra(matrix, directed=True, indices=np.arange(n_free, n_free + n_keys),
+    matrix = csr_matrix((np.maximum(metres, TINY), (rows, cols)),
+                        shape=(size + 2 * n_keys,) * 2)
+    dist, pred = dijkstra(matrix, directed=True, indices=np.arange(size, size + n_keys),
                           return_predecessors=True)
     for i in range(n_keys):
         for j in range(n_keys):
-            sink = n_free + n_keys + j
+            sink = size + n_keys + j
             if math.isfinite(dist[i, sink]):
-                found[i][j] = (float(dist[i, sink]), _unwind_path(pred[i], sink, free, keys[j]))
+                found[i][j] = (float(dist[i, sink]), _unwind_path(index, pred[i], sink, keys[j]))
     return found
 
 
-def _unwind_path(pred: np.ndarray, sink: int, free: list[int], target: int) -> tuple[int, ...]:
+def _unwind_path(index: "MapIndex", pred: np.ndarray, sink: int, target: int
+                 ) -> tuple[int, ...]:
+    """The cells of a path through unlabelled cells to `target`, after its source key."""
     inner = []
     node = int(pred[sink])
-    while node < len(free) and node >= 0:
-        inner.append(free[node])
+    while 0 <= node < len(index.cells):
+        inner.append(index.cells[node])
         node = int(pred[node])
     return tuple(reversed(inner)) + (target,)
 
@@ -184,11 +183,16 @@ def label_keys(labels: Iterable[frozenset[str]], first: frozenset[str] | None) -
 # --------------------------------------------------------------------------- the search
 
 class _Automaton:
-    """Obligation sets interned as ints, and their steps per letter, cached."""
+    """Obligation sets interned as ints, and their steps per letter, cached. `goals` are the
+    task's recurring eventualities (the degeneralised Büchi condition's); a set holding any
+    other eventuality is `transient`: it cannot lie on an accepting cycle."""
 
-    def __init__(self, task: ltl.Formula):
-        self.goals = ltl.eventualities(task)
+    def __init__(self, task: ltl.Formula, check: ltl.Check):
+        self.goals = ltl.recurring(task)
+        self.once = frozenset(ltl.eventualities(task)) - frozenset(self.goals)
+        self.check = check
         self.sets: list[frozenset] = []
+        self.transient: list[bool] = []
         self._ids: dict[frozenset, int] = {}
         self._steps: dict[tuple[int, frozenset[str]], list[tuple[int, frozenset]]] = {}
         self.initial = self.intern(frozenset((task,)))
@@ -198,44 +202,177 @@ class _Automaton:
         if found is None:
             found = self._ids[obligations] = len(self.sets)
             self.sets.append(obligations)
+            self.transient.append(not self.once.isdisjoint(obligations))
         return found
 
     def steps(self, state: int, letter: frozenset[str]) -> list[tuple[int, frozenset]]:
         key = (state, letter)
         found = self._steps.get(key)
         if found is None:
-            found = self._steps[key] = [(self.intern(following), postponed) for following, postponed
-                                        in ltl.lasso_steps(self.sets[state], letter)]
+            found = self._steps[key] = [
+                (self.intern(following), postponed) for following, postponed
+                in ltl.lasso_steps(self.sets[state], letter, self.check)]
         return found
 
 
 Node = tuple[int, int, int]  # (key, obligations id, counter)
-Edge = tuple[Node, float, bool, Move]  # (target, metres, accepting, move)
+TABLE_ENTRIES = 1 << 21  # distances computed in one batch of Dijkstra runs
 
 
-@dataclass
 class _Product:
-    keys: KeyGraph
-    automaton: _Automaton
-    budget: "Budget"
-    edges: dict[Node, list[Edge]] = field(default_factory=dict)
+    """The product of a key graph and a task's automaton, explored from the start by Dijkstra
+    within the budget. Nodes are numbered in the order they are reached; `hops` keeps the
+    cheapest move between two nodes, `accepting` every accepting step (source, target, metres,
+    move), `prefix_cost` the metres from the start to every settled node."""
 
-    def successors(self, node: Node) -> list[Edge]:
-        found = self.edges.get(node)
+    def __init__(self, keys: KeyGraph, automaton: _Automaton):
+        self.keys = keys
+        self.automaton = automaton
+        self.nodes: list[Node] = []
+        self._ids: dict[Node, int] = {}
+        self.hops: dict[tuple[int, int], tuple[float, Move]] = {}
+        self.accepting: list[tuple[int, int, float, Move]] = []
+        self.prefix_cost: dict[int, float] = {}
+        self.parent: dict[int, int | None] = {}
+        self._moves: dict[tuple, list[tuple[int, int, bool]]] = {}
+
+    def number(self, node: Node) -> int:
+        found = self._ids.get(node)
         if found is None:
-            found = self.edges[node] = list(self._successors(node))
+            found = self._ids[node] = len(self.nodes)
+            self.nodes.append(node)
         return found
 
-    def _successors(self, node: Node) -> Iterable[Edge]:
-        key, state, counter = node
-        steps, goals = self.automaton.steps, self.automaton.goals
-        for after, postponed in steps(state, self.keys.letters[key]):
-            for move in self.keys.moves[key]:
-                landings = (steps(after, EMPTY) if move.via_empty else ((after, postponed),))
-                for landed, later in landings:
-                    both = postponed & later if move.via_empty else postponed
-                    nxt, accepting = ltl.acceptance_step(counter, both, goals)
-                    yield (move.target, landed, nxt), move.cost, accepting, move
+    def explore(self, budget: "Budget") -> None:
+        """Dijkstra from the start; stops early (budget.exhausted says why) when the budget is
+        spent, leaving the cheaper part of the product explored."""
+        first = self.number((self.keys.start, self.automaton.initial, 0))
+        cost, parent = {first: 0.0}, {first: None}
+        queue = [(0.0, first)]
+        while queue:
+            g, node = heapq.heappop(queue)
+            if node in self.prefix_cost:
+                continue
+            if not budget.spend():
+                break
+            try:
+                edges = list(self._successors(node))
+            except SearchCut:
+                break
+            self.prefix_cost[node] = g
+            self.parent[node] = parent[node]
+            for target, length, accepting, move in edges:
+                hop = self.hops.get((node, target))
+                if hop is None or length < hop[0]:
+                    self.hops[node, target] = (length, move)
+                if accepting:
+                    self.accepting.append((node, target, length, move))
+                if g + length < cost.get(target, math.inf):
+                    cost[target] = g + length
+                    parent[target] = node
+                    heapq.heappush(queue, (g + length, target))
+
+    def _successors(self, node: int) -> Iterable[tuple[int, float, bool, Move]]:
+        key, state, counter = self.nodes[node]
+        letter = self.keys.letters[key]
+        for move in self.keys.moves[key]:
+            for landed, nxt, accepting in self._transitions(state, letter, counter,
+                                                            move.via_empty):
+                yield self.number((move.target, landed, nxt)), move.cost, accepting, move
+
+    def _transitions(self, state: int, letter: frozenset[str], counter: int,
+                     via_empty: bool) -> list[tuple[int, int, bool]]:
+        """The automaton's part of a move: (state landed in, counter, accepting), distinct; a
+        move through unlabelled cells reads the empty state after the letter."""
+        cache_key = (state, letter, counter, via_empty)
+        found = self._moves.get(cache_key)
+        if found is None:
+            steps, goals = self.automaton.steps, self.automaton.goals
+            found = []
+            for after, postponed in steps(state, letter):
+                for landed, later in (steps(after, EMPTY) if via_empty
+                                      else ((after, postponed),)):
+                    nxt, accepting = ltl.acceptance_step(counter, postponed & later, goals)
+                    found.append((landed, nxt, accepting))
+            found = self._moves[cache_key] = list(dict.fromkeys(found))
+        return found
+
+    def moves(self, nodes: Sequence[int]) -> list[Move]:
+        """The moves along a path of nodes."""
+        return [self.hops[a, b][1] for a, b in itertools.pairwise(nodes)]
+
+
+class _Laps:
+    """Distances inside the part of an explored product where accepting cycles can lie: the
+    settled nodes of non-transient automaton states that share a strongly connected component
+    with an accepting step. Nodes are renumbered 0..n-1 (`nodes` maps back); `steps` are the
+    accepting steps inside one component; distances come from scipy Dijkstra runs."""
+
+    def __init__(self, product: _Product):
+        transient, settled = product.automaton.transient, product.prefix_cost
+        eligible = [n for n in settled if not transient[product.nodes[n][1]]]
+        component = self._components(product, eligible)
+        steps = [(x, y, length, move) for x, y, length, move in product.accepting
+                 if x in component and component[x] == component.get(y)]
+        kept = {component[x] for x, _, _, _ in steps}
+        self.nodes = [n for n in eligible if component[n] in kept]
+        local = {n: i for i, n in enumerate(self.nodes)}
+        self.steps = [(local[x], local[y], length, move) for x, y, length, move in steps]
+        self.matrix = _matrix(len(self.nodes), [
+            (local[a], local[b], length) for (a, b), (length, _) in product.hops.items()
+            if a != b and a in local and b in local])
+        self.transposed = self.matrix.T.tocsr()
+        self.prefix = np.array([settled[n] for n in self.nodes])
+        nearest: dict[int, float] = {}
+        for n in self.nodes:
+            nearest[component[n]] = min(nearest.get(component[n], math.inf), settled[n])
+        # the cheapest prefix into each node's component: a lower bound for any lap there
+        self.nearest = [nearest[component[n]] for n in self.nodes]
+        self._to: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._from: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+    @staticmethod
+    def _components(product: _Product, nodes: list[int]) -> dict[int, int]:
+        """The strongly connected component of each of `nodes`, over the edges among them."""
+        local = {n: i for i, n in enumerate(nodes)}
+        matrix = _matrix(len(nodes), [(local[a], local[b], length)
+                                      for (a, b), (length, _) in product.hops.items()
+                                      if a != b and a in local and b in local])
+        _, labels = connected_components(matrix, directed=True, connection="strong")
+        return dict(zip(nodes, labels.tolist()))
+
+    def batch(self) -> int:
+        """Sources per batch of Dijkstra runs, so that a batch's table stays small."""
+        return max(1, TABLE_ENTRIES // max(len(self.nodes), 1))
+
+    def distances_back(self, pairs: Sequence[tuple[int, int]]) -> list[float]:
+        """d(y, x) for each (x, y), by one batch of runs on the reversed edges."""
+        sources = sorted({x for x, _ in pairs})
+        table = dijkstra(self.transposed, indices=sources)
+        row = {x: i for i, x in enumerate(sources)}
+        return [float(table[row[x], y]) for x, y in pairs]
+
+    def to(self, x: int) -> tuple[np.ndarray, np.ndarray]:
+        """Distances from every node to x, and each node's next node on its way there."""
+        if x not in self._to:
+            self._to[x] = dijkstra(self.transposed, indices=x, return_predecessors=True)
+        return self._to[x]
+
+    def away(self, y: int) -> tuple[np.ndarray, np.ndarray]:
+        """Distances from y to every node, and each node's previous node on the way."""
+        if y not in self._from:
+            self._from[y] = dijkstra(self.matrix, indices=y, return_predecessors=True)
+        return self._from[y]
+
+
+def _matrix(size: int, edges: Sequence[tuple[int, int, float]]) -> csr_matrix:
+    """A sparse matrix of metres from (row, column, metres) edges, one per pair."""
+    if not edges:
+        return csr_matrix((size, size))
+    table = np.array(edges)
+    return csr_matrix((np.maximum(table[:, 2], TINY),
+                       (table[:, 0].astype(np.int64), table[:, 1].astype(np.int64))),
+                      shape=(size, size))
 
 
 def cheapest_lasso(keys: KeyGraph, task: ltl.Formula, weight: float,
@@ -243,60 +380,30 @@ def cheapest_lasso(keys: KeyGraph, task: ltl.Formula, weight: float,
     """The lasso minimising prefix + weight x cycle for the NNF `task`, or None when there is
     none (then `budget.exhausted` says whether the search was cut short).
 
-    A lasso enters its cycle at some node z: prefix g(z), then z -> x, an accepting step x -> y,
-    y -> z. For each accepting step, in order of the lower bound weight x (its cost + the way
-    back y -> x), the best entry z is the one minimising g(z) + weight x (d(z, x) + step +
-    d(y, z)); distances from y and to x come from Dijkstra runs, each run once and kept. The
-    search ends when no step left can beat the best lasso."""
-    product = _Product(keys, _Automaton(task), budget)
-    first: Node = (keys.start, product.automaton.initial, 0)
-    prefix_cost, parent = _forward_tree(product, first, product.successors)
-    cut = budget.exhausted
-    if cut:
-        budget.grace(0.1)  # the forward search ran out: find cycles within what it explored
-    steps = [(length, source, target, move) for source in prefix_cost
-             for target, length, accepting, move in product.edges.get(source, ()) if accepting
-             and target in prefix_cost]
-    reverse = _reversed(product.edges)
-    to_node: dict[Node, tuple[dict[Node, float], dict]] = {}
-    from_node: dict[Node, tuple[dict[Node, float], dict]] = {}
-    def toward(x: Node):
-        if x not in to_node:
-            to_node[x] = _forward_tree(product, x, lambda n: reverse.get(n, ()))
-        return to_node[x]
-    def away(y: Node):
-        if y not in from_node:
-            from_node[y] = _forward_tree(product, y, product.successors)
-        return from_node[y]
-    order = itertools.count()
-    queue = [(weight * length, False, next(order), length, source, target, move)
-             for length, source, target, move in steps]
-    heapq.heapify(queue)
-    best: tuple[float, Node, tuple] | None = None
-    while queue and not budget.exhausted:
-        bound, exact, _, length, x, y, move = heapq.heappop(queue)
-        if best is not None and bound >= best[0]:
-            break
-        back = toward(x)[0].get(y, math.inf)
-        if not exact:
-            if back < math.inf:
-                heapq.heappush(queue, (weight * (length + back), True, next(order), length,
-                                       x, y, move))
-            continue
-        to_x, after_y = toward(x)[0], away(y)[0]
-        for z, g in prefix_cost.items():
-            total = g + weight * (to_x.get(z, math.inf) + length + after_y.get(z, math.inf))
-            if total < (best[0] if best else math.inf):
-                best = (total, z, (x, y, move, length))
-    budget.exhausted = budget.exhausted or cut
+    The product is explored from the start by Dijkstra (in Python: it builds the automaton as
+    it goes, checking the deadline inside each step), which gives every node's prefix cost g.
+    A lasso enters its cycle at some node z: prefix g(z), then z -> x, an accepting step
+    x -> y, y -> z, inside one strongly connected component of non-transient states. The
+    steps are taken in order of a lower bound, min g over the component + weight x (step +
+    d(y, x)) (distances to batches of x from scipy Dijkstra runs), and for each the entry z
+    minimising g(z) + weight x (d(z, x) + step + d(y, z)), until no step left can beat the
+    best lasso. A search cut short by the budget answers from the part it explored (then the
+    lasso is not `optimal`)."""
+    product = _Product(keys, _Automaton(task, budget.check))
+    product.explore(budget)
+    laps = _Laps(product)
+    best = _best_lap(laps, weight, budget)
     if best is None:
         return None
-    _, z, (x, y, step, length) = best
-    cycle_moves = (_path_moves(to_node[x][1], z, reversed_tree=True) + [step]
-                   + _path_moves(from_node[y][1], z))
-    cycle_cost = to_node[x][0][z] + length + from_node[y][0][z]
-    prefix = _cells(keys, keys.start, _path_moves(parent, z))
-    cycle = _cells(keys, z[0], cycle_moves, prefix[-1])[:-1]
+    z, x, y, step = best
+    entry = laps.nodes[z]
+    prefix_nodes = _walk(product.parent, entry, None)[-2::-1]
+    into_x = [laps.nodes[n] for n in _walk(laps.to(x)[1].tolist(), z, x)]
+    out_of_y = [laps.nodes[n] for n in _walk(laps.away(y)[1].tolist(), z, y)[::-1]]
+    cycle_moves = product.moves(into_x) + [step] + product.moves(out_of_y)
+    prefix = _cells(keys, keys.start, product.moves(prefix_nodes))
+    cycle = _cells(keys, product.nodes[entry][0], cycle_moves, prefix[-1])[:-1]
+    cycle_cost = sum(move.cost for move in cycle_moves)
     if keys.stutter:
         prefix, cycle = _collapse(prefix), _collapse(cycle)
         if len(cycle) > 1 and cycle[-1] == cycle[0]:
@@ -304,8 +411,52 @@ def cheapest_lasso(keys: KeyGraph, task: ltl.Formula, weight: float,
     prefix, cycle, saved = _enter_early(keys, prefix, cycle)
     if len(set(cycle)) <= 1:  # staying in one cell: a finite mission ending there
         cycle, cycle_cost = [], 0.0
-    return Lasso(prefix, cycle, prefix_cost[z] - saved, cycle_cost, not budget.exhausted,
-                 budget.expansions)
+    return Lasso(prefix, cycle, product.prefix_cost[entry] - saved, cycle_cost,
+                 not budget.exhausted, budget.expansions)
+
+
+def _best_lap(laps: _Laps, weight: float, budget: "Budget") -> tuple[int, int, int, Move] | None:
+    """(entry z, step source x, step target y, step move) of the cheapest lasso, in `laps`'
+    node numbers, or None. Steps are bounded first by min g + weight x step, then, in batches
+    of that order, by min g + weight x (step + d(y, x)); a step is evaluated exactly when its
+    refined bound is below every bound left. Past the deadline the best lasso found so far is
+    kept."""
+    rough = sorted((laps.nearest[x] + weight * length, i)
+                   for i, (x, _, length, _) in enumerate(laps.steps))
+    refined: list[tuple[float, int]] = []
+    best: tuple[float, tuple[int, int, int, Move]] | None = None
+    done = 0
+    while done < len(rough) or refined:
+        next_rough = rough[done][0] if done < len(rough) else math.inf
+        if refined and refined[0][0] <= next_rough:
+            bound, i = heapq.heappop(refined)
+            if best is not None and (bound >= best[0] or budget.out_of_time()):
+                break
+            x, y, length, move = laps.steps[i]
+            lap = laps.to(x)[0] + length + laps.away(y)[0]
+            totals = np.where(np.isfinite(lap), laps.prefix + weight * lap, np.inf)
+            z = int(np.argmin(totals))
+            if math.isfinite(totals[z]) and (best is None or totals[z] < best[0]):
+                best = (float(totals[z]), (z, x, y, move))
+            continue
+        if best is not None and next_rough >= best[0]:
+            break
+        chunk = [i for _, i in rough[done:done + laps.batch()]]
+        done += len(chunk)
+        pairs = [laps.steps[i][:2] for i in chunk]
+        for i, back in zip(chunk, laps.distances_back(pairs)):
+            if math.isfinite(back):
+                x, _, length, _ = laps.steps[i]
+                heapq.heappush(refined, (laps.nearest[x] + weight * (length + back), i))
+    return None if best is None else best[1]
+
+
+def _walk(predecessors, start: int, end: int | None) -> list[int]:
+    """Nodes from `start`, each followed by its predecessor, up to `end` (both included)."""
+    nodes = [start]
+    while nodes[-1] != end:
+        nodes.append(predecessors[nodes[-1]])
+    return nodes
 
 
 def _enter_early(keys: KeyGraph, prefix: list[int], cycle: list[int]
@@ -320,48 +471,6 @@ def _enter_early(keys: KeyGraph, prefix: list[int], cycle: list[int]
         prefix = prefix[:-1]
         cycle = cycle[-1:] + cycle[:-1]
     return prefix, cycle, saved
-
-
-def _forward_tree(product: _Product, first: Node, edges_of) -> tuple[dict[Node, float], dict]:
-    """Dijkstra from `first` over `edges_of(node)` ((node, metres, ...) first two fields, the
-    move last): settled costs and each node's (previous node, move)."""
-    cost: dict[Node, float] = {first: 0.0}
-    parent: dict[Node, tuple[Node, Move] | None] = {first: None}
-    order = itertools.count()
-    queue = [(0.0, next(order), first)]
-    done: dict[Node, float] = {}
-    while queue:
-        g, _, node = heapq.heappop(queue)
-        if node in done:
-            continue
-        if not product.budget.spend():
-            break
-        done[node] = g
-        for edge in edges_of(node):
-            target, length, move = edge[0], edge[1], edge[-1]
-            if g + length < cost.get(target, math.inf):
-                cost[target] = g + length
-                parent[target] = (node, move)
-                heapq.heappush(queue, (g + length, next(order), target))
-    return done, parent
-
-
-def _reversed(edges: dict[Node, list[Edge]]) -> dict[Node, list[tuple[Node, float, Move]]]:
-    reverse: dict[Node, list[tuple[Node, float, Move]]] = {}
-    for source, out in edges.items():
-        for target, length, _, move in out:
-            reverse.setdefault(target, []).append((source, length, move))
-    return reverse
-
-
-def _path_moves(parent: dict, node: Node, reversed_tree: bool = False) -> list[Move]:
-    """The moves from a tree's root to `node` (a tree of the reversed product: from `node` to
-    the root)."""
-    moves = []
-    while parent[node] is not None:
-        node, move = parent[node]
-        moves.append(move)
-    return moves if reversed_tree else moves[::-1]
 
 
 def _cells(keys: KeyGraph, key: int, moves: Sequence[Move], here: int | None = None) -> list[int]:

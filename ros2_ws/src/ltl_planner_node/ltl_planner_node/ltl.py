@@ -42,7 +42,7 @@ from __future__ import annotations
 
 import re
 from functools import lru_cache
-from typing import Iterable, Mapping, Sequence, Union
+from typing import Callable, Iterable, Mapping, Sequence, Union
 
 # Propositions are made from landmark names by the map's naming function (one home for it).
 from osm_map_server.propositions import PROPOSITION_PREFIX, proposition, slug  # noqa: F401
@@ -55,9 +55,24 @@ UNARY = ("!", "X", "F", "G")
 BINARY = ("&", "|", "->", "<->", "U", "W", "R", "M")
 OPERATORS = UNARY + BINARY
 FINITE, INFINITE = "finite", "infinite"
-EVENTUALITIES = ("F", "U", "M")  # operators whose target must come
 CONSTANTS = {"true": TRUE, "false": FALSE}
 _PROPOSITION = re.compile(r"^at_[a-z0-9]+(?:_[a-z0-9]+)*$")
+# Long computations (a progression's normal form, an automaton step) call a Check now and then;
+# it may raise to abandon them (a planning deadline). Their caches keep only finished results.
+Check = Callable[[], None]
+CACHE_LIMIT = 1 << 18  # entries a step cache keeps before it starts afresh
+
+
+def _no_check() -> None:
+    """The default Check: never abandons a computation."""
+
+
+def _remember(cache: dict, key, value):
+    """Store a finished result in a bounded cache; returns the value."""
+    if len(cache) >= CACHE_LIMIT:
+        cache.clear()
+    cache[key] = value
+    return value
 
 
 class LTLSyntaxError(ValueError):
@@ -273,16 +288,25 @@ def propositions(f: Formula) -> frozenset[str]:
 
 # --------------------------------------------------------------------------- semantics
 
-def progress(f: Formula, state: Iterable[str]) -> Formula:
-    """The formula that the rest of the trace must satisfy after a state (Table I)."""
+def progress(f: Formula, state: Iterable[str], check: Check | None = None) -> Formula:
+    """The formula that the rest of the trace must satisfy after a state (Table I).
+
+    `check` is called now and then while the step's normal form is built; it may raise to
+    abandon the step (a planning deadline)."""
     g = simplify(f)
-    return _step(g, propositions(g) & frozenset(state))
+    return _step(g, propositions(g) & frozenset(state), check or _no_check)
 
 
-@lru_cache(maxsize=1 << 20)
-def _step(f: Formula, state: frozenset[str]) -> Formula:
-    """One progression step, in the Boolean normal form that keeps progressions finite."""
-    return _normal(_progress(f, state))
+_PROGRESSIONS: dict[tuple[Formula, frozenset[str]], Formula] = {}
+
+
+def _step(f: Formula, state: frozenset[str], check: Check) -> Formula:
+    """One progression step, in the Boolean normal form that keeps progressions finite (cached)."""
+    key = (f, state)
+    found = _PROGRESSIONS.get(key)
+    if found is None:
+        found = _remember(_PROGRESSIONS, key, _normal(_progress(f, state), check))
+    return found
 
 
 @lru_cache(maxsize=1 << 20)
@@ -371,8 +395,7 @@ def _temporal(op: str, *args: Formula, finite: bool = True) -> Formula:
 MAX_CLAUSES = 64  # past this a disjunctive form costs more than it saves
 
 
-@lru_cache(maxsize=1 << 16)
-def _normal(f: Formula) -> Formula:
+def _normal(f: Formula, check: Check) -> Formula:
     """A minimal disjunctive normal form over temporal subformulas and literals.
 
     Progression keeps recombining the same subformulas, e.g. A & ((A & (Y | B)) | B), which
@@ -380,14 +403,14 @@ def _normal(f: Formula) -> Formula:
     set of distinct progressions is finite. Clauses that contradict themselves or contain
     another clause are dropped.
     """
-    clauses = _clauses(f)
+    clauses = _clauses(f, check)
     if clauses is None:
         return f
     minimal = [c for c in clauses if not any(d < c for d in clauses)]
     return disj(*(conj(*c) for c in minimal))
 
 
-def _clauses(f: Formula) -> frozenset[frozenset[Formula]] | None:
+def _clauses(f: Formula, check: Check) -> frozenset[frozenset[Formula]] | None:
     """f as a set of conjunctive clauses (None when there would be too many)."""
     if f == TRUE:
         return frozenset((frozenset(),))
@@ -395,16 +418,17 @@ def _clauses(f: Formula) -> frozenset[frozenset[Formula]] | None:
         return frozenset()
     if isinstance(f, tuple) and f[0] == "!" and isinstance(f[1], tuple) and f[1][0] in "&|":
         dual = "|" if f[1][0] == "&" else "&"  # De Morgan
-        return _clauses((dual, *(neg(a) for a in f[1][1:])))
+        return _clauses((dual, *(neg(a) for a in f[1][1:])), check)
     if isinstance(f, tuple) and f[0] == "|":
-        parts = [_clauses(a) for a in f[1:]]
+        parts = [_clauses(a, check) for a in f[1:]]
         if any(p is None for p in parts):
             return None
         out = frozenset().union(*parts)
     elif isinstance(f, tuple) and f[0] == "&":
         out = frozenset((frozenset(),))
         for a in f[1:]:
-            part = _clauses(a)
+            part = _clauses(a, check)
+            check()
             if part is None:
                 return None
             out = frozenset(c | d for c in out for d in part
@@ -455,7 +479,7 @@ def accepts(f: Formula, trace: Sequence[Iterable[str]]) -> bool:
     g = simplify(f)
     relevant = propositions(g)  # progression never adds propositions, so one set serves all
     for state in trace[:-1]:
-        g = _step(g, relevant.intersection(state))
+        g = _step(g, relevant.intersection(state), _no_check)
         if g == FALSE:
             return False
     return _last(g, relevant.intersection(trace[-1]))
@@ -467,21 +491,30 @@ def semantics(f: Formula) -> str:
     """INFINITE for a task that asks for something again and again (an eventuality re-armed by
     an always, in negation normal form: G F a, G (a -> F b), G F (a & F b)); FINITE (LTLf)
     for every other task. See the module docstring."""
-    return INFINITE if _rearmed(nnf(f), False) else FINITE
+    return INFINITE if recurring(nnf(f)) else FINITE
 
 
-def _rearmed(f: Formula, always: bool) -> bool:
-    """Whether an eventuality of the NNF formula f sits in the scope of an always."""
-    if isinstance(f, str) or len(f) == 1 or f[0] == "!":
-        return False
-    op = f[0]
-    if op in EVENTUALITIES and always:
-        return True
-    if op == "G":
-        return _rearmed(f[1], True)
-    if op == "R":
-        return _rearmed(f[1], always) or _rearmed(f[2], True)
-    return any(_rearmed(a, always) for a in f[1:])
+def recurring(f: Formula) -> tuple[Formula, ...]:
+    """The eventualities (F, U) of an NNF formula that an always re-arms: those in the scope of
+    a G or of the right side of an R, in canonical order. A lasso's cycle must meet each of
+    them again and again; any other eventuality can be pending at no state of an accepting
+    cycle (nothing would bring it back once met), so it never needs a lap to meet it."""
+    found: set[Formula] = set()
+    stack = [(f, False)]
+    while stack:
+        g, always = stack.pop()
+        if isinstance(g, str) or len(g) == 1:
+            continue
+        op = g[0]
+        if op in ("F", "U") and always:
+            found.add(g)
+        if op == "G":
+            stack.append((g[1], True))
+        elif op == "R":
+            stack += [(g[1], always), (g[2], True)]
+        else:
+            stack.extend((a, always) for a in g[1:])
+    return tuple(sorted(found, key=_order_key))
 
 
 @lru_cache(maxsize=1 << 16)
@@ -527,11 +560,14 @@ def eventualities(f: Formula) -> tuple[Formula, ...]:
 
 
 Obligations = frozenset  # NNF formulas that must hold from the current state on
+Branch = tuple[Obligations, frozenset[Formula]]  # (obligations from the next state on, postponed)
+MET: tuple[Branch, ...] = ((frozenset(), frozenset()),)  # nothing asked of the future
+_STEPS: dict[tuple[Obligations, frozenset[str]], tuple[Branch, ...]] = {}
+_WAYS: dict[tuple[Formula, frozenset[str]], tuple[Branch, ...]] = {}
 
 
-@lru_cache(maxsize=1 << 18)
-def lasso_steps(obligations: Obligations, state: frozenset[str]
-                ) -> tuple[tuple[Obligations, frozenset[Formula]], ...]:
+def lasso_steps(obligations: Obligations, state: frozenset[str],
+                check: Check = _no_check) -> tuple[Branch, ...]:
     """Infinite-trace progression of a set of NNF obligations through one state, one branch per
     way of meeting them: (obligations from the next state on, the eventualities postponed).
 
@@ -542,16 +578,27 @@ def lasso_steps(obligations: Obligations, state: frozenset[str]
     automata, here built lazily from the obligations met). Two reductions keep the branches
     few, as LTL-to-Büchi translators do: obligations implied by another of the same set are
     dropped (f beside G f, b beside a R b, F f or a U f beside f), and a branch is dropped when
-    another asks no more of the future and postpones no more (subsumption)."""
-    found = {(_reduced(following), postponed) for following, postponed
-             in _branches(obligations, state)}
-    return tuple(sorted(((n, p) for n, p in found if not any(
-        (m, q) != (n, p) and m <= n and q <= p for m, q in found)), key=_branch_order))
+    another asks no more of the future and postpones no more (subsumption). Subsumption is
+    applied as the branches are built, obligation by obligation (a branch subsumed by one
+    part's stays subsumed whatever the other parts add), so their number stays near the
+    answer's instead of the product of every obligation's choices.
+
+    `check` is called now and then while a step is built; it may raise to abandon the step
+    (a planning deadline): nothing half-built is cached. Results are cached."""
+    key = (obligations, state)
+    found = _STEPS.get(key)
+    if found is None:
+        branches = _conjunction([_ways(f, state, check) for f in obligations], check)
+        branches = _minimal([(_reduced(following), postponed)
+                             for following, postponed in branches], check)
+        found = _remember(_STEPS, key, tuple(sorted(branches, key=_branch_order)))
+    return found
 
 
-def _branch_order(branch: tuple[Obligations, frozenset[Formula]]) -> tuple:
+def _branch_order(branch: Branch) -> tuple:
     following, postponed = branch
-    return len(following), len(postponed), sorted(map(_order_key, following))
+    return (len(following), len(postponed), sorted(map(_order_key, following)),
+            sorted(map(_order_key, postponed)))
 
 
 def _reduced(obligations: Obligations) -> Obligations:
@@ -564,6 +611,97 @@ def _reduced(obligations: Obligations) -> Obligations:
         if isinstance(f, tuple) and f[0] in ("F", "U") and f[-1] in obligations:
             implied.add(f)  # its target holds now
     return obligations - implied if implied & obligations else obligations
+
+
+def _ways(f: Formula, state: frozenset[str], check: Check) -> tuple[Branch, ...]:
+    """The minimal branches that meet the NNF obligation f in a state (cached per formula and
+    the state's propositions that f mentions)."""
+    state = state & propositions(f)
+    key = (f, state)
+    found = _WAYS.get(key)
+    if found is None:
+        found = _remember(_WAYS, key, _minimal(_expand(f, state, check), check))
+    return found
+
+
+def _expand(f: Formula, state: frozenset[str], check: Check) -> Sequence[Branch]:
+    if isinstance(f, str):
+        return MET if f in state else ()
+    op = f[0]
+    if len(f) == 1:
+        return MET if f == TRUE else ()
+    if op == "!":
+        return () if f[1] in state else MET
+    if op == "&":
+        return _conjunction([_ways(a, state, check) for a in f[1:]], check)
+    if op == "|":
+        return [way for a in f[1:] for way in _ways(a, state, check)]
+    if op == "X":
+        following = frozenset(c for c in _conjuncts(f[1]) if c != TRUE)
+        return () if FALSE in following or _contradicts(following) else ((following, frozenset()),)
+    if op == "G":
+        return _product(_ways(f[1], state, check), _carried(f, False), check)
+    if op == "F":
+        return [*_ways(f[1], state, check), *_carried(f, True)]
+    if op == "U":  # a U b: b now, or a now and the until again
+        return [*_ways(f[2], state, check),
+                *_product(_ways(f[1], state, check), _carried(f, True), check)]
+    if op == "R":  # a R b: a and b now (released), or b now and the release again
+        right = _ways(f[2], state, check)
+        return [*_product(_ways(f[1], state, check), right, check),
+                *_product(right, _carried(f, False), check)]
+    raise LTLSyntaxError(f"unknown operator {op!r}: lasso_steps() takes NNF obligations")
+
+
+def _carried(f: Formula, postponed: bool) -> tuple[Branch, ...]:
+    """The one branch that carries f to the next state (postponing it, for an eventuality)."""
+    itself = frozenset((f,))
+    return ((itself, itself if postponed else frozenset()),)
+
+
+def _conjunction(parts: list[tuple[Branch, ...]], check: Check) -> tuple[Branch, ...]:
+    """The minimal branches meeting every part, the parts with fewest branches first (so that a
+    part with none ends it before anything is built)."""
+    branches = MET
+    for part in sorted(parts, key=len):
+        branches = _minimal(_product(branches, part, check), check)
+        if not branches:
+            break
+    return branches
+
+
+def _product(left: Sequence[Branch], right: Sequence[Branch], check: Check) -> Sequence[Branch]:
+    """Every consistent pairing of a left and a right branch: both parts met."""
+    if left is MET:
+        return right
+    if right is MET:
+        return left
+    out = []
+    for following, postponed in left:
+        check()
+        for more, later in right:
+            both = following | more
+            if not (following and more and _contradicts(both)):
+                out.append((both, postponed | later))
+    return out
+
+
+def _minimal(branches: Sequence[Branch], check: Check) -> tuple[Branch, ...]:
+    """The branches that no other subsumes (asks no more of the future, postpones no more)."""
+    unique = set(branches)
+    if len(unique) <= 1:
+        return tuple(unique)
+    kept: list[Branch] = []
+    for following, postponed in sorted(unique, key=lambda b: len(b[0]) + len(b[1])):
+        check()
+        if not any(f <= following and p <= postponed for f, p in kept):
+            kept.append((following, postponed))
+    return tuple(kept)
+
+
+def _contradicts(obligations: Obligations) -> bool:
+    """Whether a set of obligations holds a proposition and its negation."""
+    return any(isinstance(c, str) and ("!", c) in obligations for c in obligations)
 
 
 def acceptance_step(counter: int, postponed: frozenset[Formula],
@@ -618,91 +756,6 @@ def _reaches(source, target, successors) -> bool:
                 seen.add(nxt)
                 frontier.append(nxt)
     return False
-
-
-def _branches(obligations: Obligations, state: frozenset[str]):
-    """Every consistent branch: (next obligations, postponed eventualities). Obligations that
-    do not branch are met first, so that a branch contradicting the state dies before it
-    splits; an alternative met by the state alone is taken without its siblings (it asks for
-    nothing more, so it subsumes them)."""
-    stack = [(list(obligations), set(), set(), set())]
-    while stack:
-        todo, done, following, postponed = stack.pop()
-        alive = True
-        while todo and alive:
-            f = _next_to_meet(todo)
-            if f in done or f == TRUE:
-                continue
-            done.add(f)
-            if f == FALSE:
-                alive = False
-            elif isinstance(f, str) or f[0] == "!":
-                alive = _holds_now(f, state)
-            elif f[0] == "&":
-                todo.extend(f[1:])
-            elif f[0] == "X":
-                alive = _oblige(following, f[1])
-            elif f[0] == "G":
-                todo.append(f[1])
-                following.add(f)
-            else:
-                ways = [(now, again) for now, again in _alternatives(f)
-                        if not any(_is_literal(g) and not _holds_now(g, state) for g in now)]
-                free = next(((now, again) for now, again in ways if again is None and all(
-                    g == TRUE or (_is_literal(g) and _holds_now(g, state)) for g in now)), None)
-                for now, again in [free] if free else ways[1:]:
-                    branch_next = set(following)
-                    if again is None or _oblige(branch_next, again):
-                        stack.append((todo + now, set(done), branch_next, postponed | (
-                            {f} if again is not None and f[0] in ("F", "U") else set())))
-                if free or not ways:
-                    alive = False  # carried on by the branches pushed (none: it dies)
-                    continue
-                now, again = ways[0]
-                todo.extend(now)
-                if again is not None:
-                    alive = _oblige(following, again)
-                    postponed |= {f} if f[0] in ("F", "U") else set()
-        if alive:
-            yield frozenset(following), frozenset(postponed)
-
-
-def _next_to_meet(todo: list[Formula]) -> Formula:
-    """Pop an obligation that does not branch if there is one, else the last."""
-    for i in range(len(todo) - 1, -1, -1):
-        g = todo[i]
-        if isinstance(g, str) or len(g) == 1 or g[0] in ("!", "&", "X", "G"):
-            return todo.pop(i)
-    return todo.pop()
-
-
-def _holds_now(literal: Formula, state: frozenset[str]) -> bool:
-    return literal in state if isinstance(literal, str) else literal[1] not in state
-
-
-def _alternatives(f: Formula) -> list[tuple[list[Formula], Formula | None]]:
-    """The ways a disjunctive obligation can be met: (formulas to hold now, the obligation
-    carried to the next state, or None), the way that meets it now first."""
-    op = f[0]
-    if op == "|":
-        return [([a], None) for a in f[1:]]
-    if op == "F":
-        return [([f[1]], None), ([], f)]
-    if op == "U":
-        return [([f[2]], None), ([f[1]], f)]
-    if op == "R":
-        return [([f[1], f[2]], None), ([f[2]], f)]
-    raise LTLSyntaxError(f"unknown operator {op!r}: lasso_steps() takes NNF obligations")
-
-
-def _oblige(following: set[Formula], f: Formula) -> bool:
-    """Add f's conjuncts to the next state's obligations; False when that is inconsistent."""
-    for c in _conjuncts(f):
-        if c == FALSE:
-            return False
-        if c != TRUE:
-            following.add(c)
-    return not any(isinstance(c, str) and ("!", c) in following for c in following)
 
 
 # --------------------------------------------------------------------------- decoding grammar

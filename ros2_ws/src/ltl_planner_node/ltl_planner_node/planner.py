@@ -33,7 +33,6 @@ from __future__ import annotations
 import heapq
 import itertools
 import math
-import time
 import weakref
 from dataclasses import dataclass, field
 from typing import Callable, Iterable
@@ -44,6 +43,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from . import lasso, ltl
+from .budget import Budget, SearchCut
 from .ltl import FALSE, Formula
 
 NO_PROPS: frozenset[str] = frozenset()
@@ -83,47 +83,6 @@ class PlanningError(ValueError):
     """No plan for the task; the message says why."""
 
 
-class Budget:
-    """What a search may spend: product states expanded, and seconds from its start."""
-
-    def __init__(self, max_expansions: int, seconds: float | None):
-        self.max_expansions = self.allowed = max_expansions
-        self.seconds = seconds
-        self.began = time.monotonic()
-        self.until = math.inf if seconds is None else self.began + seconds
-        self.expansions = 0
-        self.exhausted: str | None = None  # "deadline" or "max_expansions" once spent
-
-    def spend(self) -> bool:
-        """Count one expansion; False (for good) once the expansions or the time are spent."""
-        if self.exhausted is None:
-            if self.expansions >= self.max_expansions:
-                self.exhausted = "max_expansions"
-            elif self.out_of_time():
-                self.exhausted = "deadline"
-            else:
-                self.expansions += 1
-        return self.exhausted is None
-
-    def out_of_time(self) -> bool:
-        return time.monotonic() >= self.until
-
-    def grace(self, fraction: float) -> None:
-        """Reopen a spent budget for a final phase of `fraction` of the original allowance."""
-        self.exhausted = None
-        self.max_expansions = self.expansions + max(1, int(self.max_expansions * fraction))
-        if self.seconds is not None:
-            self.until = time.monotonic() + self.seconds * fraction
-
-    def message(self) -> str:
-        elapsed = time.monotonic() - self.began
-        if self.exhausted == "deadline":
-            return (f"search budget exhausted after {elapsed:.2f} s (deadline={self.seconds:g} s; "
-                    f"{self.expansions} product states expanded)")
-        return (f"search budget exhausted: max_expansions={self.allowed} product states "
-                f"expanded in {elapsed:.2f} s")
-
-
 def plan(graph: nx.Graph, formula: Formula | str, start: int, *,
          max_expansions: int = DEFAULT_MAX_EXPANSIONS,
          deadline: float | None = DEFAULT_DEADLINE_S,
@@ -156,7 +115,7 @@ def plan(graph: nx.Graph, formula: Formula | str, start: int, *,
     budget = Budget(max_expansions, deadline)
     if ltl.semantics(task) == ltl.INFINITE:
         return _plan_lasso(graph, index, task, start, cycle_weight, budget)
-    product = _Product(index, task)
+    product = _Product(index, task, budget.check)
     found = product.search(start, budget)
     if found is None:
         raise PlanningError(_why_no_plan(
@@ -180,8 +139,7 @@ def _plan_lasso(graph: nx.Graph, index: "MapIndex", task: Formula, start: int, w
         def satisfiable(first: frozenset[str] | None) -> bool:
             if budget.exhausted:
                 return True  # undecided: the answer is that the budget ran out
-            check = Budget(budget.allowed, None if budget.seconds is None else
-                           max(budget.until - time.monotonic(), 0.01))
+            check = budget.remaining()
             shown = lasso.label_keys(labels, None if first is None else first & relevant)
             return lasso.cheapest_lasso(shown, reading, 0.0, check) is not None \
                 or check.exhausted is not None
@@ -290,7 +248,8 @@ class MapIndex:
         self.cells_with = {p: tuple(cs) for p, cs in cells_with.items()}
         self.propositions = frozenset(self.cells_with)
         self._matrix: csr_matrix | None = None
-        self._distances: dict[tuple[int, ...], list[float]] = {}
+        self._arcs: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._distances: dict[tuple[int, ...], np.ndarray] = {}
         self.key_graphs: dict = {}  # lasso.map_keys' cache
 
     @classmethod
@@ -300,7 +259,7 @@ class MapIndex:
             index = _INDEXES[graph] = cls(graph)
         return index
 
-    def distances(self, sources: tuple[int, ...]) -> list[float]:
+    def distances(self, sources: tuple[int, ...]) -> np.ndarray:
         """Graph distance from every cell to the nearest of `sources`, by position (on a
         directed graph: along the edges' direction, so Dijkstra runs on the reversed edges)."""
         found = self._distances.get(sources)
@@ -309,11 +268,23 @@ class MapIndex:
                 self._matrix = self._adjacency_matrix()
             rows = dijkstra(self._matrix, directed=self.directed,
                             indices=[self.position[c] for c in sources], min_only=True)
-            found = self._distances[sources] = np.asarray(rows).ravel().tolist()
+            found = self._distances[sources] = np.asarray(rows).ravel()
+            found.flags.writeable = False
         return found
 
-    def distance(self, sources: tuple[int, ...], cell: int) -> float:
-        return self.distances(sources)[self.position[cell]]
+    def arcs(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Every move of the map as (from, to, metres) arrays, cells by position: each edge
+        both ways on an undirected graph, along its direction on a directed one."""
+        if self._arcs is None:
+            position = self.position
+            tail = np.array([position[u] for u, _, _ in self.edges], dtype=np.int64)
+            head = np.array([position[v] for _, v, _ in self.edges], dtype=np.int64)
+            lengths = np.array([length for _, _, length in self.edges], dtype=float)
+            if not self.directed:
+                tail, head = np.concatenate([tail, head]), np.concatenate([head, tail])
+                lengths = np.concatenate([lengths, lengths])
+            self._arcs = (tail, head, lengths)
+        return self._arcs
 
     def _adjacency_matrix(self) -> csr_matrix:
         """Each edge once, undirected; a directed graph's edges reversed (v -> u), so that
@@ -334,7 +305,7 @@ def _length(u: int, v: int, length: object) -> float:
 
 # --------------------------------------------------------------------------- the product search
 
-Bound = Callable[[int], float]
+Bound = np.ndarray  # metres, by cell position
 
 
 class _Product:
@@ -343,16 +314,17 @@ class _Product:
     Formulas met during the search are interned as small ints (FALSE is 0), so product states
     are int pairs that hash in constant time; nested formula tuples do not cache their hash."""
 
-    def __init__(self, index: MapIndex, task: Formula):
+    def __init__(self, index: MapIndex, task: Formula, check: ltl.Check):
         self.index = index
+        self.check = check
         self.hover = has_next(task)
         self.exhausted = False
         self.formulas: list[Formula] = []
-        self.bounds: list[Bound] = []
+        self._bounds: dict[int, Bound] = {}
         self._ids: dict[Formula, int] = {}
         self._next: dict[tuple[int, frozenset[str]], int] = {}
         self._end: dict[tuple[int, frozenset[str]], bool] = {}
-        self._lower_bound = _LowerBound(index)
+        self._lower_bound = _LowerBound(index, check)
         self.intern(FALSE)
         self.task = self.intern(task)
 
@@ -367,14 +339,21 @@ class _Product:
                     f"keeps at most {ltl.MAX_CLAUSES} clauses)")
             fid = self._ids[f] = len(self.formulas)
             self.formulas.append(f)
-            self.bounds.append(self._lower_bound.compile(f))
         return fid
+
+    def bound(self, fid: int) -> Bound:
+        """The A* lower bound of a formula, by cell position (computed when first needed)."""
+        found = self._bounds.get(fid)
+        if found is None:
+            found = self._bounds[fid] = self._lower_bound.compile(self.formulas[fid])
+        return found
 
     def progress(self, fid: int, label: frozenset[str]) -> int:
         key = (fid, label)
         nxt = self._next.get(key)
         if nxt is None:
-            nxt = self._next[key] = self.intern(ltl.progress(self.formulas[fid], label))
+            nxt = self._next[key] = self.intern(ltl.progress(self.formulas[fid], label,
+                                                             self.check))
         return nxt
 
     def ends(self, fid: int, label: frozenset[str]) -> bool:
@@ -387,12 +366,19 @@ class _Product:
     def search(self, start: int, budget: Budget) -> tuple[list[int], float] | None:
         """The cheapest accepting path as (cells, cost), or None: then `exhausted` says whether
         every reachable product state was ruled out (else the budget ran out)."""
-        labels, moves, bounds = self.index.labels, self.index.moves, self.bounds
+        try:
+            return self._search(start, budget)
+        except SearchCut:
+            return None  # the deadline passed inside a progression step or a bound
+
+    def _search(self, start: int, budget: Budget) -> tuple[list[int], float] | None:
+        labels, moves, position = self.index.labels, self.index.moves, self.index.position
         first = (start, self.task)
         best: dict[tuple[int, int], float] = {first: 0.0}
         parent: dict[tuple[int, int], tuple[int, int] | None] = {first: None}
         order = itertools.count()
-        queue = [(bounds[self.task](start), 0.0, start, next(order), self.task)]
+        queue = [(self.bound(self.task).item(position[start]), 0.0, start, next(order),
+                  self.task)]
         while queue:
             estimate, g, cell, _, fid = heapq.heappop(queue)
             if estimate == math.inf:
@@ -407,13 +393,13 @@ class _Product:
             rest = self.progress(fid, label)
             if rest == 0:
                 continue  # progressed to FALSE
-            bound = bounds[rest]
+            bound = self.bound(rest)
             options = ((cell, 0.0),) + moves[cell] if self.hover else moves[cell]
             for nxt, length in options:
                 cost = g + length
                 state = (nxt, rest)
                 if cost < best.get(state, math.inf):
-                    h = bound(nxt)
+                    h = bound.item(position[nxt])
                     if h == math.inf:
                         continue
                     best[state] = cost
@@ -433,7 +419,7 @@ def _unwind(parent: dict, state: tuple[int, int] | None) -> list[int]:
 
 class _LowerBound:
     """An admissible A* heuristic: metres any path from a cell must fly to satisfy a formula,
-    compiled per formula into a function of the cell.
+    computed per formula for every cell at once (numpy arrays by cell position).
 
     A proposition false in the cell is infinite (a dead end); ``&`` is the larger bound of its
     operands, ``|`` the smaller, ``G f`` the bound of f (f holds here too); ``F f``, ``X f`` and
@@ -442,10 +428,13 @@ class _LowerBound:
     the exact length of the unconstrained tour. Where f can hold anywhere, the bound is the
     distance to the farthest proposition that f requires."""
 
-    def __init__(self, index: MapIndex):
+    def __init__(self, index: MapIndex, check: ltl.Check):
         self.index = index
+        self.check = check
         self._compiled: dict[Formula, Bound] = {}
         self._anchors: dict[Formula, tuple[int, ...] | None] = {}
+        self._zero = np.zeros(len(index.cells))
+        self._zero.flags.writeable = False
 
     def compile(self, f: Formula) -> Bound:
         bound = self._compiled.get(f)
@@ -454,39 +443,42 @@ class _LowerBound:
         return bound
 
     def _compile(self, f: Formula) -> Bound:
-        labels = self.index.labels
         if isinstance(f, str):
-            return lambda c: 0.0 if f in labels[c] else math.inf
+            return np.where(self._holds(f), 0.0, math.inf)
         op = f[0]
         if f == FALSE:
-            return lambda c: math.inf
+            return self._zero + math.inf
         if op == "!" and isinstance(f[1], str):
-            return lambda c: math.inf if f[1] in labels[c] else 0.0
+            return np.where(self._holds(f[1]), math.inf, 0.0)
         if op in ("&", "|"):
-            parts = [self.compile(a) for a in f[1:]]
-            pick = max if op == "&" else min
-            return lambda c: pick([part(c) for part in parts])
+            pick = np.maximum if op == "&" else np.minimum
+            return pick.reduce([self.compile(a) for a in f[1:]])
         if op == "G":
             return self.compile(f[1])
         if op in ("F", "X", "U"):
             return self._eventually(f[-1])
-        return lambda c: 0.0  # true, negations of compound formulas
+        return self._zero  # true, negations of compound formulas
+
+    def _holds(self, prop: str) -> np.ndarray:
+        """Whether each cell is labelled with prop."""
+        where = self._zero.astype(bool)
+        where[[self.index.position[c] for c in self.index.cells_with.get(prop, ())]] = True
+        return where
 
     def _eventually(self, f: Formula) -> Bound:
         """Bound for 'f holds at some later cell': the cheapest way to an anchor of f and on."""
-        position = self.index.position
         anchors = self.anchors(f)
         if anchors is None:
             tables = [self.index.distances(self.index.cells_with[p]) for p in sorted(required(f))]
-            return lambda c: max([t[position[c]] for t in tables], default=0.0)
+            return np.maximum.reduce(tables) if tables else self._zero
         inner = self.compile(f)
-        legs = [(self.index.distances((t,)), inner(t)) for t in anchors]
-        legs = [(table, rest) for table, rest in legs if rest < math.inf]
-        if len(legs) == 1:
-            table, rest = legs[0]
-            return lambda c: table[position[c]] + rest
-        return lambda c: min([table[position[c]] + rest for table, rest in legs],
-                             default=math.inf)
+        bound = self._zero + math.inf
+        for t in anchors:
+            rest = inner.item(self.index.position[t])
+            if rest < math.inf:
+                self.check()  # a distance table per anchor: many on a large map
+                np.minimum(bound, self.index.distances((t,)) + rest, out=bound)
+        return bound
 
     def anchors(self, f: Formula) -> tuple[int, ...] | None:
         """The cells where f can hold at the first state (None: possibly anywhere)."""
@@ -575,6 +567,14 @@ def _satisfiable(product: _Product, first: frozenset[str] | None,
     """Whether some sequence of the map's labels (starting with `first` if given) satisfies the
     task, ignoring adjacency; True when still undecided within the budget's expansion count
     (in formulas) and deadline."""
+    try:
+        return _label_sequence_satisfies(product, first, labels, budget)
+    except SearchCut:
+        return True
+
+
+def _label_sequence_satisfies(product: _Product, first: frozenset[str] | None,
+                              labels: set[frozenset[str]], budget: Budget) -> bool:
     firsts = [first] if first is not None else sorted(labels, key=sorted)
     frontier: list[int] = []
     for label in firsts:
@@ -587,11 +587,12 @@ def _satisfiable(product: _Product, first: frozenset[str] | None,
         if fid == 0:
             continue  # FALSE
         for label in labels:
+            budget.check()
             if product.ends(fid, label):
                 return True
             nxt = product.progress(fid, label)
             if nxt not in seen:
-                if len(seen) >= budget.max_expansions or budget.out_of_time():
+                if len(seen) >= budget.allowed:
                     return True
                 seen.add(nxt)
                 frontier.append(nxt)
