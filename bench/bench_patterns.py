@@ -2,7 +2,9 @@
 column; the utterances are never read) and the 4 robotic-mission families it lacks (fair visit,
 sequenced / ordered / strictly ordered patrolling), over 1-5 Helsinki landmarks (the restricted
 avoidances: one landmark, 1-5 visits) from 5 starts each: how many plan, how many are proven
-unsatisfiable (with the reason), how many are refused (size, budget); p95 and max planning time.
+unsatisfiable (with the reason), how many are refused (size, budget); p95 and max planning time,
+wall-clock and this process's CPU time (on a shared machine the wall-clock figures include
+waiting for a core).
 Then a lasso for G F a & G F b & G !c on a 5,000-cell map.
 
 Run by hand: nice -n 10 .venv/bin/python bench/bench_patterns.py [--starts 5] [--seed 0]
@@ -53,13 +55,14 @@ def run_patterns(n_starts: int, seed: int) -> None:
     props = sorted(env.names)
     outcome: dict[str, collections.Counter] = collections.defaultdict(collections.Counter)
     times: dict[str, list[float]] = collections.defaultdict(list)
+    cpu: dict[str, list[float]] = collections.defaultdict(list)  # this process's CPU time
     refused: list[str] = []
     for (family, count), (text, source) in sorted(patterns().items()):
         places = dict(zip(PLACEHOLDERS, rng.sample(props, len(PLACEHOLDERS))))
         task = ltl.parse_prefix(text, places)
         starts = [env.home_cell] + rng.sample(sorted(env.graph), n_starts - 1)
         for start in starts:
-            began = time.perf_counter()
+            began, began_cpu = time.perf_counter(), time.process_time()
             try:
                 found = plan(env.graph, task, start)
                 kind = "lasso" if found.cycle else "planned"
@@ -69,6 +72,7 @@ def run_patterns(n_starts: int, seed: int) -> None:
                 if kind == "refused":
                     refused.append(f"{family} x{count} from {start}: {message[:160]}")
             times[source].append((time.perf_counter() - began) * 1000)
+            cpu[source].append((time.process_time() - began_cpu) * 1000)
             outcome[family][kind] += 1
     print(f"{'family':<30} {'plans':>6} {'lassos':>6} {'unsat':>6} {'refused':>7}")
     total = collections.Counter()
@@ -81,10 +85,11 @@ def run_patterns(n_starts: int, seed: int) -> None:
     print(f"{len(outcome)} families, {cases} tasks: {answered / cases:.1%} planned or proven "
           f"unsatisfiable ({total['planned']} paths, {total['lasso']} lassos, {total['unsat']} "
           f"unsatisfiable), {total['refused']} refused")
-    for source, spent in [*times.items(), ("all", times["file"] + times["added"])]:
-        print(f"planning time ({source} families, {len(spent)} tasks): p50 "
-              f"{statistics.median(spent):.1f} ms, p95 {percentile(spent, 95):.1f} ms, max "
-              f"{max(spent):.1f} ms")
+    for clock, spent_by in (("planning time", times), ("CPU time", cpu)):
+        for source, spent in [*spent_by.items(), ("all", spent_by["file"] + spent_by["added"])]:
+            print(f"{clock} ({source} families, {len(spent)} tasks): p50 "
+                  f"{statistics.median(spent):.1f} ms, p95 {percentile(spent, 95):.1f} ms, max "
+                  f"{max(spent):.1f} ms")
     for line in refused:
         print("  refused:", line)
 

@@ -59,3 +59,40 @@ def test_errors_exit_1_with_the_reason(capsys, argv, reason):
 def test_unknown_environment_is_an_error(capsys):
     assert main(["--env", "atlantis", "--formula", "at_a F"]) == 1
     assert "unknown environment 'atlantis'" in capsys.readouterr().err
+
+
+def test_a_prefix_task_with_placeholders_plans_as_its_postfix_twin(capsys, helsinki):
+    """The Lang2LTL notation: `& F a G ! b` with a = Porthania, b = Kaisa-talo is the task
+    `at_porthania F at_kaisa_talo ! G &`, and gets the same plan."""
+    assert main(["--env", "helsinki", "--prefix", "& F a G ! b", "--place", "a=Porthania",
+                 "--place", "b=kaisa-talo", "--start", "Ateneum", "--json"]) == 0
+    from_prefix = json.loads(capsys.readouterr().out)
+    assert main(["--env", "helsinki", "--formula", "at_porthania F at_kaisa_talo ! G &",
+                 "--start", "Ateneum", "--json"]) == 0
+    assert from_prefix == json.loads(capsys.readouterr().out)
+    assert from_prefix["postfix"] == "at_porthania F at_kaisa_talo ! G &"
+
+
+def test_a_prefix_patrol_plans_a_lap(capsys):
+    assert main(["--env", "helsinki", "--prefix", "& G F a G F at_kinopalatsi",
+                 "--place", "a=Ateneum"]) == 0
+    out = capsys.readouterr().out
+    assert "lap:" in out and "Ateneum" in out and "Kinopalatsi" in out
+
+
+@pytest.mark.parametrize("argv,reason", [
+    (["--prefix", "& F a", "--place", "a=Ateneum"],
+     "malformed formula: operator & needs two operands"),
+    (["--prefix", "F a"], "no proposition given for this placeholder"),
+    (["--prefix", "F a", "--place", "a"], "--place takes PLACEHOLDER=LANDMARK, got 'a'"),
+    (["--prefix", "F a", "--place", "a=Atlantis"], "--place a: no landmark 'Atlantis'"),
+])
+def test_prefix_errors_exit_1_with_the_reason(capsys, argv, reason):
+    assert main(["--env", "helsinki", *argv]) == 1
+    assert reason in capsys.readouterr().err
+
+
+def test_place_without_prefix_is_a_usage_error(capsys):
+    with pytest.raises(SystemExit) as done:
+        main(["--env", "helsinki", "--formula", "at_porthania F", "--place", "a=Ateneum"])
+    assert done.value.code == 2 and "--place" in capsys.readouterr().err

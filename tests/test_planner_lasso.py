@@ -6,12 +6,13 @@ from __future__ import annotations
 import itertools
 import math
 import random
+import re
 
 import networkx as nx
 import pytest
 
 from ltl_lasso_reference import holds_on_lasso
-from ltl_planner_node import budget, ltl, planner
+from ltl_planner_node import budget, lasso, ltl, planner
 from ltl_planner_node.planner import PlanningError, plan, trace
 from test_planner import grid_map, labelled_graph, random_cases
 
@@ -144,9 +145,52 @@ def test_the_deadline_ends_a_search_with_a_clear_error(monkeypatch):
     task = "at_side F at_far F & at_other F &"  # 3,275 expansions to the optimum
     with pytest.raises(PlanningError, match=r"search budget exhausted after 0\.\d\d s "
                                             r"\(deadline=0.2 s; \d+ product states expanded\)"):
-        plan(graph, task, 0, deadline=0.2)  # 200 looks at the clock, one per expansion
+        plan(graph, task, 0, deadline=0.2)  # 200 looks at the clock
     monkeypatch.undo()
     assert plan(graph, task, 0).cost == pytest.approx(117)
+
+
+STRICT_PATROL = ltl.parse_prefix(  # strictly ordered patrolling of a, b, c: a large automaton
+    "& & & G F & a F & b F c & U ! b a U ! c b & G i b W b & ! b W ! b a G i c W c & ! c W ! c b "
+    "& G i a W a & ! a W ! a b G i b W b & ! b W ! b c",
+    {p: ltl.proposition(p.upper()) for p in "abc"})
+
+
+def test_a_step_cut_by_the_deadline_leaves_nothing_cached():
+    """The deadline's check raises inside an automaton step: the step is abandoned, and the
+    same step asked again later is whole (no half-built branches were kept)."""
+    obligations = frozenset((ltl.nnf(STRICT_PATROL),))
+    looks = itertools.count()
+    def late() -> None:
+        if next(looks) == 3:
+            raise budget.SearchCut("past the deadline")
+    with pytest.raises(budget.SearchCut):
+        ltl.lasso_steps(obligations, frozenset({"at_a"}), late)
+    after_the_cut = ltl.lasso_steps(obligations, frozenset({"at_a"}))
+    ltl._STEPS.clear()
+    ltl._WAYS.clear()
+    assert after_the_cut == ltl.lasso_steps(obligations, frozenset({"at_a"})) and after_the_cut
+
+
+def test_a_lasso_search_past_its_deadline_answers_with_what_it_found(monkeypatch):
+    """A patrol whose search the deadline cuts (the planner's clock advanced 1 ms at every
+    look, inside automaton steps too): a clear budget error, or the best lasso found so far,
+    marked not optimal; never a search that runs on."""
+    graph = grid_map(12, {(11, 11): "A", (0, 11): "B", (11, 0): "C"})
+    lasso._AUTOMATA.clear()  # build the automaton under the deadline, as for a new task
+    ltl._STEPS.clear()
+    ltl._WAYS.clear()
+    clock = itertools.count()
+    monkeypatch.setattr(budget.time, "monotonic", lambda: next(clock) / 1000)
+    try:
+        found = plan(graph, STRICT_PATROL, 0, deadline=0.05)
+    except PlanningError as err:
+        assert re.search(r"search budget exhausted after 0\.0\d s \(deadline=0.05 s", str(err))
+    else:
+        assert not found.optimal and found.cycle
+    monkeypatch.undo()
+    found = plan(graph, STRICT_PATROL, 0)
+    assert found.optimal and lasso_holds(graph, STRICT_PATROL, found)
 
 
 def test_bad_deadline_and_weight_are_errors(corridor):

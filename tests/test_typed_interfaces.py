@@ -1,6 +1,7 @@
 """The typed interfaces that scripts/setup.sh generates with rosidl (drone_ltl_interfaces) work
 between real processes over DDS: a message with nested and array fields arrives intact, and the
-FlyInstruction action gives feedback, a result, and honours a cancel."""
+FlyInstruction action gives feedback, a result, and honours a cancel; the typed messages carry
+every key of the JSON they mirror."""
 from __future__ import annotations
 
 import math
@@ -9,8 +10,10 @@ import textwrap
 from rclpy.action import ActionClient
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+from drone_bridge.interfaces import MISSION_STATUS_KEYS
 from drone_ltl_interfaces.action import FlyInstruction
-from drone_ltl_interfaces.msg import LtlCandidate, LtlResult, MissionStatus
+from drone_ltl_interfaces.msg import LtlCandidate, LtlResult, MissionStatus, PlanResult
+from ltl_planner_node.interfaces import RESULT_KEYS, SEMANTICS
 from ros_graph import python_script, spin_until
 
 KEEP_BOTH = QoSProfile(depth=2, durability=DurabilityPolicy.TRANSIENT_LOCAL,
@@ -101,3 +104,17 @@ def test_fly_instruction_action_feedback_result_and_cancel(spawn, ros_node) -> N
     result = sent.result().get_result_async()
     spin_until(ros_node, result.done, 30, "the canceled goal's result")
     assert result.result().result.error == "aborted"
+
+
+def test_typed_messages_carry_every_key_of_their_json() -> None:
+    """PlanResult mirrors /plan/result and MissionStatus /mission/status, lassos and laps
+    included (a typed subscriber sees everything a JSON one does)."""
+    assert set(RESULT_KEYS) <= set(PlanResult.get_fields_and_field_types())
+    assert set(MISSION_STATUS_KEYS) <= set(MissionStatus.get_fields_and_field_types())
+    assert (PlanResult.SEMANTICS_FINITE, PlanResult.SEMANTICS_INFINITE) == SEMANTICS
+    patrol = PlanResult(semantics=PlanResult.SEMANTICS_INFINITE, cells=[3, 5], cycle=[5, 8, 9],
+                        cycle_landmarks=["Ateneum"], cycle_cost=412.5, optimal=True)
+    assert list(patrol.cycle) == [5, 8, 9] and patrol.cycle_cost == 412.5
+    looping = MissionStatus(state=MissionStatus.STATE_FLYING, lap=2,
+                            laps=MissionStatus.LAPS_FOREVER)
+    assert (looping.lap, looping.laps) == (2, -1)

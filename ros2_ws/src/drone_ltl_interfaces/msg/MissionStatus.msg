@@ -11,6 +11,7 @@ string STATE_DONE="done"
 string STATE_FAILED="failed"
 string STATE_REPLACED="replaced"
 string STATE_ABORTED="aborted"
+int32 LAPS_FOREVER=-1
 
 string id                     # the plan being flown, or empty
 string state                  # one of the STATE_ values
@@ -19,6 +20,8 @@ int32[] items_reached         # mission items reached, in order
 int32 total                   # mission items, home (item 0) included
 int32 waypoints               # NAV_WAYPOINT items
 string[] landmarks_reached    # landmark waypoints reached, in order
+int32 lap                     # a looping mission's lap being flown (0 on the way to it), or -1
+int32 laps                    # laps a looping mission flies (LAPS_FOREVER: until stopped), or 0
 bool done                     # every item flown
 string error                  # why it failed or was aborted, what a link_lost outage is, or empty
 string plan_file              # the .plan file the mission was exported to, or empty

@@ -182,19 +182,35 @@ def label_keys(labels: Iterable[frozenset[str]], first: frozenset[str] | None) -
 
 # --------------------------------------------------------------------------- the search
 
-class _Automaton:
-    """Obligation sets interned as ints, and their steps per letter, cached. `goals` are the
-    task's recurring eventualities (the degeneralised Büchi condition's); a set holding any
-    other eventuality is `transient`: it cannot lie on an accepting cycle."""
+AUTOMATA_KEPT = 8  # tasks whose automata are kept between plans (a task re-planned from a new start)
+_AUTOMATA: dict[ltl.Formula, "_Automaton"] = {}
 
-    def __init__(self, task: ltl.Formula, check: ltl.Check):
+
+def _automaton(task: ltl.Formula) -> "_Automaton":
+    """The task's automaton, kept for the last few tasks planned (least recently used goes)."""
+    found = _AUTOMATA.pop(task, None)
+    if found is None:
+        found = _Automaton(task)
+        if len(_AUTOMATA) >= AUTOMATA_KEPT:
+            _AUTOMATA.pop(next(iter(_AUTOMATA)))
+    _AUTOMATA[task] = found
+    return found
+
+
+class _Automaton:
+    """Obligation sets interned as ints, their steps per letter and the product's transitions
+    built from them, cached. `goals` are the task's recurring eventualities (the degeneralised
+    Büchi condition's); a set holding any other eventuality is `transient`: it cannot lie on an
+    accepting cycle. A step abandoned by a `check` (the deadline) leaves nothing cached."""
+
+    def __init__(self, task: ltl.Formula):
         self.goals = ltl.recurring(task)
         self.once = frozenset(ltl.eventualities(task)) - frozenset(self.goals)
-        self.check = check
         self.sets: list[frozenset] = []
         self.transient: list[bool] = []
         self._ids: dict[frozenset, int] = {}
         self._steps: dict[tuple[int, frozenset[str]], list[tuple[int, frozenset]]] = {}
+        self._transitions: dict[tuple, list[tuple[int, int, bool]]] = {}
         self.initial = self.intern(frozenset((task,)))
 
     def intern(self, obligations: frozenset) -> int:
@@ -205,36 +221,52 @@ class _Automaton:
             self.transient.append(not self.once.isdisjoint(obligations))
         return found
 
-    def steps(self, state: int, letter: frozenset[str]) -> list[tuple[int, frozenset]]:
+    def steps(self, state: int, letter: frozenset[str], check: ltl.Check
+              ) -> list[tuple[int, frozenset]]:
         key = (state, letter)
         found = self._steps.get(key)
         if found is None:
             found = self._steps[key] = [
                 (self.intern(following), postponed) for following, postponed
-                in ltl.lasso_steps(self.sets[state], letter, self.check)]
+                in ltl.lasso_steps(self.sets[state], letter, check)]
+        return found
+
+    def transitions(self, state: int, letter: frozenset[str], counter: int, via_empty: bool,
+                    check: ltl.Check) -> list[tuple[int, int, bool]]:
+        """A product move's automaton part: (state landed in, counter, accepting), distinct; a
+        move through unlabelled cells reads the empty state after the letter."""
+        cache_key = (state, letter, counter, via_empty)
+        found = self._transitions.get(cache_key)
+        if found is None:
+            found = []
+            for after, postponed in self.steps(state, letter, check):
+                for landed, later in (self.steps(after, EMPTY, check) if via_empty
+                                      else ((after, postponed),)):
+                    nxt, accepting = ltl.acceptance_step(counter, postponed & later, self.goals)
+                    found.append((landed, nxt, accepting))
+            found = self._transitions[cache_key] = list(dict.fromkeys(found))
         return found
 
 
 Node = tuple[int, int, int]  # (key, obligations id, counter)
+Edge = tuple[int, bool, Move]  # (target node, accepting, move)
 TABLE_ENTRIES = 1 << 21  # distances computed in one batch of Dijkstra runs
 
 
 class _Product:
     """The product of a key graph and a task's automaton, explored from the start by Dijkstra
-    within the budget. Nodes are numbered in the order they are reached; `hops` keeps the
-    cheapest move between two nodes, `accepting` every accepting step (source, target, metres,
-    move), `prefix_cost` the metres from the start to every settled node."""
+    within the budget. Nodes are numbered in the order they are reached; `out` keeps every
+    settled node's edges, `prefix_cost` the metres from the start to every settled node."""
 
-    def __init__(self, keys: KeyGraph, automaton: _Automaton):
+    def __init__(self, keys: KeyGraph, automaton: _Automaton, check: ltl.Check):
         self.keys = keys
         self.automaton = automaton
+        self.check = check
         self.nodes: list[Node] = []
         self._ids: dict[Node, int] = {}
-        self.hops: dict[tuple[int, int], tuple[float, Move]] = {}
-        self.accepting: list[tuple[int, int, float, Move]] = []
+        self.out: dict[int, list[Edge]] = {}
         self.prefix_cost: dict[int, float] = {}
         self.parent: dict[int, int | None] = {}
-        self._moves: dict[tuple, list[tuple[int, int, bool]]] = {}
 
     def number(self, node: Node) -> int:
         found = self._ids.get(node)
@@ -246,7 +278,9 @@ class _Product:
     def explore(self, budget: "Budget") -> None:
         """Dijkstra from the start; stops early (budget.exhausted says why) when the budget is
         spent, leaving the cheaper part of the product explored."""
-        first = self.number((self.keys.start, self.automaton.initial, 0))
+        number, transitions, check = self.number, self.automaton.transitions, self.check
+        letters, key_moves, nodes = self.keys.letters, self.keys.moves, self.nodes
+        first = number((self.keys.start, self.automaton.initial, 0))
         cost, parent = {first: 0.0}, {first: None}
         queue = [(0.0, first)]
         while queue:
@@ -255,51 +289,40 @@ class _Product:
                 continue
             if not budget.spend():
                 break
+            key, state, counter = nodes[node]
+            letter = letters[key]
             try:
-                edges = list(self._successors(node))
+                edges = [(number((move.target, landed, nxt)), accepting, move)
+                         for move in key_moves[key]
+                         for landed, nxt, accepting in transitions(state, letter, counter,
+                                                                   move.via_empty, check)]
             except SearchCut:
                 break
             self.prefix_cost[node] = g
             self.parent[node] = parent[node]
-            for target, length, accepting, move in edges:
-                hop = self.hops.get((node, target))
-                if hop is None or length < hop[0]:
-                    self.hops[node, target] = (length, move)
-                if accepting:
-                    self.accepting.append((node, target, length, move))
-                if g + length < cost.get(target, math.inf):
-                    cost[target] = g + length
+            self.out[node] = edges
+            for target, _, move in edges:
+                total = g + move.cost
+                if total < cost.get(target, math.inf):
+                    cost[target] = total
                     parent[target] = node
-                    heapq.heappush(queue, (g + length, target))
+                    heapq.heappush(queue, (total, target))
 
-    def _successors(self, node: int) -> Iterable[tuple[int, float, bool, Move]]:
-        key, state, counter = self.nodes[node]
-        letter = self.keys.letters[key]
-        for move in self.keys.moves[key]:
-            for landed, nxt, accepting in self._transitions(state, letter, counter,
-                                                            move.via_empty):
-                yield self.number((move.target, landed, nxt)), move.cost, accepting, move
-
-    def _transitions(self, state: int, letter: frozenset[str], counter: int,
-                     via_empty: bool) -> list[tuple[int, int, bool]]:
-        """The automaton's part of a move: (state landed in, counter, accepting), distinct; a
-        move through unlabelled cells reads the empty state after the letter."""
-        cache_key = (state, letter, counter, via_empty)
-        found = self._moves.get(cache_key)
-        if found is None:
-            steps, goals = self.automaton.steps, self.automaton.goals
-            found = []
-            for after, postponed in steps(state, letter):
-                for landed, later in (steps(after, EMPTY) if via_empty
-                                      else ((after, postponed),)):
-                    nxt, accepting = ltl.acceptance_step(counter, postponed & later, goals)
-                    found.append((landed, nxt, accepting))
-            found = self._moves[cache_key] = list(dict.fromkeys(found))
-        return found
+    def edges(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[Move]]:
+        """Every edge out of a settled node as arrays: sources, targets, metres, accepting,
+        and the moves (a list, in the same order)."""
+        sources = np.repeat(np.fromiter(self.out, dtype=np.int64, count=len(self.out)),
+                            [len(edges) for edges in self.out.values()])
+        flat = [edge for edges in self.out.values() for edge in edges]
+        targets = np.fromiter((t for t, _, _ in flat), dtype=np.int64, count=len(flat))
+        metres = np.fromiter((m.cost for _, _, m in flat), dtype=float, count=len(flat))
+        accepting = np.fromiter((a for _, a, _ in flat), dtype=bool, count=len(flat))
+        return sources, targets, metres, accepting, [m for _, _, m in flat]
 
     def moves(self, nodes: Sequence[int]) -> list[Move]:
-        """The moves along a path of nodes."""
-        return [self.hops[a, b][1] for a, b in itertools.pairwise(nodes)]
+        """The cheapest moves along a path of nodes."""
+        return [min((move for target, _, move in self.out[a] if target == b),
+                    key=lambda move: move.cost) for a, b in itertools.pairwise(nodes)]
 
 
 class _Laps:
@@ -309,37 +332,34 @@ class _Laps:
     accepting steps inside one component; distances come from scipy Dijkstra runs."""
 
     def __init__(self, product: _Product):
-        transient, settled = product.automaton.transient, product.prefix_cost
-        eligible = [n for n in settled if not transient[product.nodes[n][1]]]
-        component = self._components(product, eligible)
-        steps = [(x, y, length, move) for x, y, length, move in product.accepting
-                 if x in component and component[x] == component.get(y)]
-        kept = {component[x] for x, _, _, _ in steps}
-        self.nodes = [n for n in eligible if component[n] in kept]
-        local = {n: i for i, n in enumerate(self.nodes)}
-        self.steps = [(local[x], local[y], length, move) for x, y, length, move in steps]
-        self.matrix = _matrix(len(self.nodes), [
-            (local[a], local[b], length) for (a, b), (length, _) in product.hops.items()
-            if a != b and a in local and b in local])
+        size = len(product.nodes)
+        sources, targets, metres, accepting, moves = product.edges()
+        prefix = np.full(size, math.inf)
+        prefix[np.fromiter(product.prefix_cost, dtype=np.int64)] = list(
+            product.prefix_cost.values())
+        states = np.fromiter((s for _, s, _ in product.nodes), dtype=np.int64, count=size)
+        eligible = np.isfinite(prefix) & ~np.array(product.automaton.transient, dtype=bool)[states]
+        inner = eligible[sources] & eligible[targets]
+        component = _components(size, sources[inner], targets[inner])
+        steps = np.flatnonzero(inner & accepting & (component[sources] == component[targets]))
+        kept = eligible & np.isin(component, component[sources[steps]])
+        self.nodes = np.flatnonzero(kept).tolist()
+        local = np.full(size, -1, dtype=np.int64)
+        local[self.nodes] = np.arange(len(self.nodes))
+        self.steps = [(int(local[sources[i]]), int(local[targets[i]]), float(metres[i]), moves[i])
+                      for i in steps.tolist()]
+        within = kept[sources] & kept[targets] & (sources != targets)
+        self.matrix = _matrix(len(self.nodes), local[sources[within]], local[targets[within]],
+                              metres[within])
         self.transposed = self.matrix.T.tocsr()
-        self.prefix = np.array([settled[n] for n in self.nodes])
-        nearest: dict[int, float] = {}
-        for n in self.nodes:
-            nearest[component[n]] = min(nearest.get(component[n], math.inf), settled[n])
+        self.prefix = prefix[self.nodes]
         # the cheapest prefix into each node's component: a lower bound for any lap there
-        self.nearest = [nearest[component[n]] for n in self.nodes]
+        ours = component[self.nodes]
+        nearest = np.full(size, math.inf)
+        np.minimum.at(nearest, ours, self.prefix)
+        self.nearest = nearest[ours].tolist()
         self._to: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._from: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-
-    @staticmethod
-    def _components(product: _Product, nodes: list[int]) -> dict[int, int]:
-        """The strongly connected component of each of `nodes`, over the edges among them."""
-        local = {n: i for i, n in enumerate(nodes)}
-        matrix = _matrix(len(nodes), [(local[a], local[b], length)
-                                      for (a, b), (length, _) in product.hops.items()
-                                      if a != b and a in local and b in local])
-        _, labels = connected_components(matrix, directed=True, connection="strong")
-        return dict(zip(nodes, labels.tolist()))
 
     def batch(self) -> int:
         """Sources per batch of Dijkstra runs, so that a batch's table stays small."""
@@ -365,13 +385,20 @@ class _Laps:
         return self._from[y]
 
 
-def _matrix(size: int, edges: Sequence[tuple[int, int, float]]) -> csr_matrix:
-    """A sparse matrix of metres from (row, column, metres) edges, one per pair."""
-    if not edges:
-        return csr_matrix((size, size))
-    table = np.array(edges)
-    return csr_matrix((np.maximum(table[:, 2], TINY),
-                       (table[:, 0].astype(np.int64), table[:, 1].astype(np.int64))),
+def _components(size: int, sources: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """The strongly connected component of each of `size` nodes over the given edges."""
+    matrix = csr_matrix((np.ones(len(sources)), (sources, targets)), shape=(size, size))
+    return connected_components(matrix, directed=True, connection="strong")[1]
+
+
+def _matrix(size: int, rows: np.ndarray, cols: np.ndarray, metres: np.ndarray) -> csr_matrix:
+    """A sparse matrix of metres from edges, the shortest of each pair's (scipy would add up
+    repeated entries)."""
+    order = np.lexsort((metres, cols, rows))
+    rows, cols, metres = rows[order], cols[order], metres[order]
+    first = np.ones(len(rows), dtype=bool)
+    first[1:] = (rows[1:] != rows[:-1]) | (cols[1:] != cols[:-1])
+    return csr_matrix((np.maximum(metres[first], TINY), (rows[first], cols[first])),
                       shape=(size, size))
 
 
@@ -389,7 +416,7 @@ def cheapest_lasso(keys: KeyGraph, task: ltl.Formula, weight: float,
     minimising g(z) + weight x (d(z, x) + step + d(y, z)), until no step left can beat the
     best lasso. A search cut short by the budget answers from the part it explored (then the
     lasso is not `optimal`)."""
-    product = _Product(keys, _Automaton(task, budget.check))
+    product = _Product(keys, _automaton(task), budget.check)
     product.explore(budget)
     laps = _Laps(product)
     best = _best_lap(laps, weight, budget)

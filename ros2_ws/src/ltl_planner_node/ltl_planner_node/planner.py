@@ -30,6 +30,8 @@ graph and task always give the same plan.
 """
 from __future__ import annotations
 
+import contextlib
+import gc
 import heapq
 import itertools
 import math
@@ -113,8 +115,30 @@ def plan(graph: nx.Graph, formula: Formula | str, start: int, *,
         raise PlanningError(f"unknown proposition(s) {', '.join(sorted(unknown))}: not in the "
                             f"map (the map has {known})")
     budget = Budget(max_expansions, deadline)
-    if ltl.semantics(task) == ltl.INFINITE:
-        return _plan_lasso(graph, index, task, start, cycle_weight, budget)
+    with _collector_paused():
+        if ltl.semantics(task) == ltl.INFINITE:
+            return _plan_lasso(graph, index, task, start, cycle_weight, budget)
+        return _plan_path(graph, index, task, start, budget)
+
+
+@contextlib.contextmanager
+def _collector_paused():
+    """Python's cyclic garbage collector off while a search runs: a search allocates hundreds
+    of thousands of small objects (hardly any in reference cycles), which set off full
+    collections over every object of the process, up to ~0.1 s each; they run between plans
+    instead."""
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
+
+
+def _plan_path(graph: nx.Graph, index: "MapIndex", task: Formula, start: int,
+               budget: Budget) -> Plan:
+    """The cheapest path for a finite task (LTLf)."""
     product = _Product(index, task, budget.check)
     found = product.search(start, budget)
     if found is None:
