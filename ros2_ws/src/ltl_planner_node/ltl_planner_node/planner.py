@@ -42,7 +42,7 @@ from typing import Callable, Iterable
 import networkx as nx
 import numpy as np
 from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra
+from scipy.sparse.csgraph import breadth_first_order, dijkstra
 
 from . import lasso, ltl
 from .budget import Budget, SearchCut
@@ -117,8 +117,8 @@ def plan(graph: nx.Graph, formula: Formula | str, start: int, *,
     budget = Budget(max_expansions, deadline)
     with _collector_paused():
         if ltl.semantics(task) == ltl.INFINITE:
-            return _plan_lasso(graph, index, task, start, cycle_weight, budget)
-        return _plan_path(graph, index, task, start, budget)
+            return _plan_lasso(index, task, start, cycle_weight, budget)
+        return _plan_path(index, task, start, budget)
 
 
 @contextlib.contextmanager
@@ -136,14 +136,13 @@ def _collector_paused():
             gc.enable()
 
 
-def _plan_path(graph: nx.Graph, index: "MapIndex", task: Formula, start: int,
-               budget: Budget) -> Plan:
+def _plan_path(index: "MapIndex", task: Formula, start: int, budget: Budget) -> Plan:
     """The cheapest path for a finite task (LTLf)."""
     product = _Product(index, task, budget.check)
     found = product.search(start, budget)
     if found is None:
         raise PlanningError(_why_no_plan(
-            graph, index, task, start, budget, product.exhausted,
+            index, task, start, budget, product.exhausted,
             lambda first: _satisfiable(product, first, set(index.labels.values()), budget)))
     cells, cost = found
     names = _landmarks(index, cells)
@@ -151,7 +150,7 @@ def _plan_path(graph: nx.Graph, index: "MapIndex", task: Formula, start: int,
                 cost=cost, formula=task, expansions=budget.expansions)
 
 
-def _plan_lasso(graph: nx.Graph, index: "MapIndex", task: Formula, start: int, weight: float,
+def _plan_lasso(index: "MapIndex", task: Formula, start: int, weight: float,
                 budget: Budget) -> Plan:
     """The cheapest lasso for an infinite-trace task (see `lasso`)."""
     reading = ltl.nnf(task)
@@ -167,7 +166,7 @@ def _plan_lasso(graph: nx.Graph, index: "MapIndex", task: Formula, start: int, w
             shown = lasso.label_keys(labels, None if first is None else first & relevant)
             return lasso.cheapest_lasso(shown, reading, 0.0, check) is not None \
                 or check.exhausted is not None
-        raise PlanningError(_why_no_plan(graph, index, task, start, budget,
+        raise PlanningError(_why_no_plan(index, task, start, budget,
                                          budget.exhausted is None, satisfiable))
     names = _landmarks(index, found.prefix)
     return Plan(cells=found.prefix, landmarks=names,
@@ -309,6 +308,21 @@ class MapIndex:
                 lengths = np.concatenate([lengths, lengths])
             self._arcs = (tail, head, lengths)
         return self._arcs
+
+    def reachable(self, start: int, blocked: frozenset[str]) -> np.ndarray:
+        """Whether each cell (by position) can be reached from `start` without entering a cell
+        labelled with any of `blocked` (the start itself may be one)."""
+        tail, head, _ = self.arcs()
+        allowed = np.ones(len(self.cells), dtype=bool)
+        allowed[[self.position[c] for p in blocked for c in self.cells_with.get(p, ())]] = False
+        allowed[self.position[start]] = True
+        kept = allowed[tail] & allowed[head]
+        moves = csr_matrix((np.ones(int(kept.sum())), (tail[kept], head[kept])),
+                           shape=(len(self.cells),) * 2)
+        seen = np.zeros(len(self.cells), dtype=bool)
+        seen[breadth_first_order(moves, self.position[start], directed=True,
+                                 return_predecessors=False)] = True
+        return seen
 
     def _adjacency_matrix(self) -> csr_matrix:
         """Each edge once, undirected; a directed graph's edges reversed (v -> u), so that
@@ -560,7 +574,7 @@ def avoided(f: Formula) -> frozenset[str]:
 
 # --------------------------------------------------------------------------- why no plan
 
-def _why_no_plan(graph: nx.Graph, index: MapIndex, task: Formula, start: int, budget: Budget,
+def _why_no_plan(index: MapIndex, task: Formula, start: int, budget: Budget,
                  searched_all: bool, satisfiable: Callable[[frozenset[str] | None], bool]) -> str:
     """The most specific reason that no plan satisfies the task; `satisfiable(first)` says
     whether some sequence of the map's labels (beginning with `first`, if given) satisfies it,
@@ -577,7 +591,7 @@ def _why_no_plan(graph: nx.Graph, index: MapIndex, task: Formula, start: int, bu
         if blocked:
             return f"the start, {where}, is {' and '.join(blocked)}, which the task avoids"
         return f"no {'infinite ' if infinite else ''}trace that starts at {where} satisfies {infix}"
-    unreachable = _unreachable(graph, index, task, start, where)
+    unreachable = _unreachable(index, task, start, where)
     if unreachable:
         return unreachable
     if not searched_all:
@@ -623,15 +637,11 @@ def _label_sequence_satisfies(product: _Product, first: frozenset[str] | None,
     return False
 
 
-def _unreachable(graph: nx.Graph, index: MapIndex, task: Formula, start: int,
-                 where: str) -> str | None:
+def _unreachable(index: MapIndex, task: Formula, start: int, where: str) -> str | None:
     """A message naming a required proposition that the avoided cells cut off from the start."""
     def reaches(prop: str, blocked: frozenset[str]) -> bool:
-        allowed = [c for c in index.cells if c == start or not index.labels[c] & blocked]
-        part = graph.subgraph(allowed)
-        seen = ({start} | nx.descendants(part, start) if index.directed
-                else nx.node_connected_component(part, start))
-        return any(prop in index.labels[c] for c in seen)
+        seen = index.reachable(start, blocked)
+        return bool(seen[[index.position[c] for c in index.cells_with.get(prop, ())]].any())
 
     avoid = avoided(task)
     for prop in sorted(required(task)):
