@@ -21,7 +21,8 @@ int32 total                   # mission items, home (item 0) included
 int32 waypoints               # NAV_WAYPOINT items
 string[] landmarks_reached    # landmark waypoints reached, in order
 int32 lap                     # a looping mission's lap being flown (0 on the way to it), or -1
-int32 laps                    # laps a looping mission flies (LAPS_FOREVER: until stopped), or 0
+int32 laps                    # laps a looping mission flies (LAPS_FOREVER: until stopped);
+                              # -1 too without a loop (lap -1 tells which)
 bool done                     # every item flown
 string error                  # why it failed or was aborted, what a link_lost outage is, or empty
 string plan_file              # the .plan file the mission was exported to, or empty
