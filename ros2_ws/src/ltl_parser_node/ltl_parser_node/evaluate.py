@@ -5,6 +5,7 @@
     ltl-eval --all DATA_DIR (--model MODELS_DIR | --baseline) [--json OUT] [--split ...]
     ltl-eval --all DATA_DIR --model LOO_DIR --leave-one-out [--compare MODELS_DIR] --split dev
     ltl-eval --patterns CSV --env ENV [--model DIR] [--json OUT]
+    ltl-eval --sail SAIL_DIR --model MODELS_DIR [--json OUT]    (Tables II and III: ``sail``)
 
 ``--last-mention`` in place of a model scores the untrained reference that takes the landmark
 named last as the goal: the floor any trained parser should clear.
@@ -425,6 +426,11 @@ def run_patterns(csv_path: Path, environment: str, model: Path | None) -> dict:
 
 def _run(args: argparse.Namespace) -> dict:
     """The figures ``main`` asked for, printed, as the JSON payload."""
+    if args.sail is not None:
+        from ltl_parser_node.sail import evaluate_sail, format_tables
+        payload = evaluate_sail(args.sail, args.model)
+        print(format_tables(payload))
+        return payload
     if args.patterns is not None:
         return run_patterns(args.patterns, args.env or "helsinki", args.model)
     model = None if args.baseline else LAST_MENTION if args.last_mention else args.model
@@ -476,6 +482,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                        help="the city's no-LTL baseline, models/<city>/baseline")
     which.add_argument("--last-mention", action="store_true",
                        help="untrained reference: the goal is the landmark named last")
+    ap.add_argument("--sail", type=Path, metavar="SAIL_DIR",
+                    help="the SAIL benchmark (Tables II and III, 3 folds): --model is the "
+                         "folder holding sail-grid, sail-jelly, sail-l")
     ap.add_argument("--json", type=Path, metavar="OUT", help="write the figures as JSON")
     ap.add_argument("--split", choices=SPLITS, default="all",
                     help="all rows, or the train / dev part of the fixed split by trajectory")
@@ -484,14 +493,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--rows", action="store_true",
                     help="put every row's prediction and error into the --json output")
     args = ap.parse_args(argv)
+    if args.sail is not None and (args.model is None or args.all or args.landmarks or args.tsv
+                                  or args.patterns):
+        ap.error("--sail SAIL_DIR takes --model MODELS_DIR only")
     torch.set_num_threads(1)  # one row at a time: extra threads only contend (2 shared cores)
-    if args.patterns is None:
+    if args.patterns is None and args.sail is None:
         if not (args.model or args.baseline or args.last_mention):
             ap.error("give --model, --baseline or --last-mention")
         if args.leave_one_out and (args.all is None or args.model is None):
             ap.error("--leave-one-out needs --all and --model")
         if args.all is None and (args.landmarks is None or args.tsv is None):
-            ap.error("give --landmarks and --tsv, or --all DATA_DIR")
+            ap.error("give --landmarks and --tsv, or --all DATA_DIR, --patterns CSV or --sail SAIL_DIR")
         if args.all is not None and (args.landmarks or args.tsv):
             ap.error("--all replaces --landmarks/--tsv")
     try:

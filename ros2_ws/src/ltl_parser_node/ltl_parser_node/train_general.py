@@ -164,7 +164,7 @@ class GeneralTrainer(Trainer):
         groundable = set(self.inputs[index].grounding.values())
         return {row.example.formula: 1.0} if wanted <= groundable else {}
 
-    def validate(self) -> dict:
+    def dev_scores(self) -> dict:
         """Cities: dev goal accuracy and edit distance (averaged over cities); patterns: the
         share of dev instructions whose top parse fits all their trajectories."""
         per_city = {}
@@ -188,8 +188,7 @@ class GeneralTrainer(Trainer):
                 "cities": {c: round(r["goal_accuracy"], 4) for c, r in per_city.items()},
                 "score": (goal + patterns) / 2 if self.pattern_dev else goal}
 
-    @staticmethod
-    def selection_key(dev: dict) -> tuple[float, ...]:
+    def selection_key(self, dev: dict) -> tuple:
         return dev["score"], dev["goal_accuracy"]
 
     def save_model(self, out: Path, seconds: float, wall_seconds: float = 0.0) -> None:
