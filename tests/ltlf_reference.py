@@ -3,32 +3,11 @@ by MONA, and run over traces. Used to check our progression semantics, never by 
 from __future__ import annotations
 
 import re
-import shutil
 from dataclasses import dataclass
 from typing import Iterable, Sequence
 
+from ltl_parser_node.semantics import MONA_AVAILABLE, mona_output, to_ltlf2dfa
 from ltl_planner_node import ltl
-
-MONA_AVAILABLE = shutil.which("mona") is not None
-
-
-def to_ltlf2dfa(f: ltl.Formula, atoms: dict[str, str]) -> str:
-    """ltlf2dfa's concrete syntax, fully parenthesised; `atoms` renames our propositions.
-
-    ltlf2dfa has no W or M: they are written by their textbook definitions, a W b as
-    (a U b) | G a and a M b as b U (a & b), so that our own rules for them are checked too."""
-    if isinstance(f, str):
-        return atoms[f]
-    if len(f) == 1:
-        return f[0]
-    op, args = f[0], [to_ltlf2dfa(a, atoms) for a in f[1:]]
-    if op in ltl.UNARY:
-        return f"{op}({args[0]})"
-    if op == "W":
-        return f"((({args[0]}) U ({args[1]})) | G({args[0]}))"
-    if op == "M":
-        return f"(({args[1]}) U (({args[0]}) & ({args[1]})))"
-    return "(" + f" {op} ".join(f"({a})" for a in args) + ")"
 
 
 @dataclass
@@ -68,9 +47,7 @@ class ReferenceFormula:
 
 def mona_dfa(formula_text: str) -> Dfa:
     """The DFA of a formula in ltlf2dfa syntax, read from MONA's own output."""
-    from ltlf2dfa.parser.ltlf import LTLfParser
-
-    text = LTLfParser()(formula_text).to_dfa(mona_dfa_out=True)
+    text = mona_output(formula_text)
     variables = re.search(r"free variables:([^\n]*)", text).group(1).split()
     initial = int(re.search(r"Initial state: (\d+)", text).group(1))
     accepting = frozenset(int(s) for s in re.search(r"Accepting states:([^\n]*)",

@@ -4,6 +4,8 @@ proposals cover the families, and MONA decides equivalence where traces cannot."
 from __future__ import annotations
 
 import random
+import subprocess
+import sys
 
 import pytest
 
@@ -118,3 +120,22 @@ def test_mona_decides_equivalence() -> None:
     assert mona_equivalent(P.at_most(A, 1), once_left)
     assert equivalent(P.at_most(A, 1), once_left)
     assert not mona_equivalent(P.visit([A, B]), P.sequenced_visit([A, B]))
+
+
+_ASK_MONA = """
+import sys
+from ltl_parser_node.semantics import mona_output
+unsat = sys.argv[1] == "unsat"
+text = "p0 & !p0" if unsat else "F(p0) & F(p1)"
+print(sum(("Formula is unsatisfiable" in mona_output(text)) != unsat for _ in range(40)))
+"""
+
+
+@pytest.mark.skipif(not MONA_AVAILABLE, reason="needs MONA (Debian package 'mona')")
+def test_processes_asking_mona_at_once_each_get_their_own_answer() -> None:
+    # ltlf2dfa writes every formula to one file in its package: without the lock, two
+    # processes read each other's automata (about a third of the answers wrong).
+    askers = [subprocess.Popen([sys.executable, "-c", _ASK_MONA, kind], stdout=subprocess.PIPE,
+                               text=True) for kind in ("unsat", "sat")]
+    wrong = [int(p.communicate(timeout=300)[0]) for p in askers]
+    assert wrong == [0, 0]

@@ -10,9 +10,11 @@ Without the `mona` binary the trace search's verdict stands (no witness found: e
 """
 from __future__ import annotations
 
+import fcntl
 import random
 import shutil
 from functools import lru_cache
+from pathlib import Path
 from typing import Sequence
 
 from ltl_planner_node import ltl
@@ -56,14 +58,25 @@ def distinguishing_trace(f: ltl.Formula, g: ltl.Formula, tries: int = TRACE_TRIE
     return None
 
 
+def mona_output(formula_text: str) -> str:
+    """MONA's DFA output for a formula in ltlf2dfa syntax. ltlf2dfa writes every formula to one
+    fixed file in its package folder, so two processes (the parser node, ltl-eval, the tests)
+    would read each other's automata: an exclusive lock beside that file serialises them."""
+    from ltlf2dfa import ltlf2dfa as backend
+    from ltlf2dfa.parser.ltlf import LTLfParser
+    formula = LTLfParser()(formula_text)
+    with open(Path(backend.PACKAGE_DIR) / "automa.mona.lock", "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        return formula.to_dfa(mona_dfa_out=True)
+
+
 @lru_cache(maxsize=4096)
 def mona_equivalent(f: ltl.Formula, g: ltl.Formula) -> bool:
     """MONA's verdict: whether !(f <-> g) is unsatisfiable on finite traces."""
-    from ltlf2dfa.parser.ltlf import LTLfParser
     props = sorted(ltl.propositions(f) | ltl.propositions(g))
     atoms = {p: f"p{i}" for i, p in enumerate(props)}
     text = f"!(({to_ltlf2dfa(f, atoms)}) <-> ({to_ltlf2dfa(g, atoms)}))"
-    return "Formula is unsatisfiable" in LTLfParser()(text).to_dfa(mona_dfa_out=True)
+    return "Formula is unsatisfiable" in mona_output(text)
 
 
 def equivalent(f: ltl.Formula | str, g: ltl.Formula | str) -> bool:

@@ -83,20 +83,31 @@ AVOID_PHRASES: frozenset[tuple[str, ...]] = frozenset(
 _LONGEST_AVOID = max(map(len, AVOID_PHRASES))
 
 
-def canonical_avoid(ws: Sequence[str]) -> list[str]:
-    """The words with every `AVOID_PHRASES` phrase (longest first) replaced by "avoid"."""
+def replace_phrases(ws: Sequence[str], table: Mapping[tuple[str, ...], tuple[str, ...]],
+                    longest: int) -> list[str]:
+    """The words with every phrase of `table` (the longest match first, left to right)
+    replaced by its words; `longest` is the table's longest phrase."""
     out: list[str] = []
     i = 0
     while i < len(ws):
-        for n in range(min(_LONGEST_AVOID, len(ws) - i), 0, -1):
-            if tuple(ws[i:i + n]) in AVOID_PHRASES:
-                out.append("avoid")
+        for n in range(min(longest, len(ws) - i), 0, -1):
+            hit = table.get(tuple(ws[i:i + n]))
+            if hit is not None:
+                out.extend(hit)
                 i += n
                 break
         else:
             out.append(ws[i])
             i += 1
     return out
+
+
+_AVOID_TABLE = dict.fromkeys(AVOID_PHRASES, ("avoid",))
+
+
+def canonical_avoid(ws: Sequence[str]) -> list[str]:
+    """The words with every `AVOID_PHRASES` phrase (longest first) replaced by "avoid"."""
+    return replace_phrases(ws, _AVOID_TABLE, _LONGEST_AVOID)
 
 
 _NUMBERS = {w: str(i) for i, w in enumerate(
@@ -205,19 +216,7 @@ def canonical_words(ws: Sequence[str]) -> list[str]:
     """Number words as digits ("three" -> "3", "2nd" -> "2"), then every `_CANONICAL` phrase
     (longest first) as its canonical word(s)."""
     ws = [_NUMBERS.get(w, _ORDINAL_DIGITS.get(w, w)) for w in ws]
-    out: list[str] = []
-    i = 0
-    while i < len(ws):
-        for n in range(min(_LONGEST_CANONICAL, len(ws) - i), 0, -1):
-            hit = _CANONICAL_TABLE.get(tuple(ws[i:i + n]))
-            if hit is not None:
-                out.extend(hit)
-                i += n
-                break
-        else:
-            out.append(ws[i])
-            i += 1
-    return out
+    return replace_phrases(ws, _CANONICAL_TABLE, _LONGEST_CANONICAL)
 
 
 TEXT_FORMS = {"avoid": canonical_avoid, "canonical": canonical_words}
