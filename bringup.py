@@ -30,7 +30,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import yaml
 
@@ -397,6 +397,13 @@ class Supervisor:
         results.extend(kept)
         self.instruction_pub.publish(String(data=json.dumps(payload)))
 
+    def await_publishers(self, topics: Sequence[str], timeout: float) -> None:
+        """A publisher discovered on each topic: results are not latched, so an answer
+        published before this node's subscription matched its publisher would be lost."""
+        for topic in topics:
+            self.spin_until(lambda: self.node.count_publishers(topic) > 0, timeout,
+                            f"a publisher on {topic}")
+
     def result(self, topic: str, instruction_id: str,
                accept: Callable[[dict[str, Any]], bool] = lambda r: True) -> dict[str, Any] | None:
         return next((r for r in reversed(self.results[topic])
@@ -447,6 +454,8 @@ def fly_instruction(sup: Supervisor, text: str, timeout: float, follow_flight: b
     With confirm, it is first parsed as a dry run, and flown only when the user says yes."""
     instruction_id = f"bringup-{os.getpid()}-{int(time.time())}"
     summary: dict[str, Any] = {"id": instruction_id, "instruction": text}
+    sup.await_publishers(("/ltl/result", "/plan/result") +
+                         (("/mission/status",) if follow_flight else ()), timeout)
     if confirm:
         sup.send(text, instruction_id, timeout, dry_run=True)
         summary["parse"] = sup.await_result("/ltl/result", instruction_id, timeout,

@@ -78,9 +78,11 @@ def test_zero_shot_route_with_an_avoid_clause_is_flown(prc_graph, prc) -> None:
     assert mission["state"] == "done", mission
     flown = [prc.cell_at(lat, lon) for lat, lon in sup.track]
     assert prc.landmark(avoid).cell not in flown, f"flew over {avoid}"
-    assert prc.landmark(first).cell in flown
-    assert flown.index(prc.landmark(first).cell) < len(flown) - 1
-    assert mission["landmarks_reached"][-1] == then
+    # The order from the vehicle's own item reports: the sampled track can miss a brief
+    # excursion into a small cell at simulator speed-up.
+    reached = mission["landmarks_reached"]
+    assert avoid not in reached and reached[-1] == then, reached
+    assert first in reached[:-1], reached
 
 
 def test_confirm_flies_only_on_yes(prc_graph, prc, tmp_path) -> None:
