@@ -11,8 +11,8 @@ import networkx as nx
 import pytest
 
 from ltl_planner_node import ltl
-from ltl_planner_node.planner import (Plan, PlanningError, avoided, has_next, plan, required,
-                                      trace)
+from ltl_planner_node.planner import (Plan, PlanningError, avoided, has_next, plan, plan_ends,
+                                      required, trace)
 from ros_graph import shared_data
 
 
@@ -187,6 +187,23 @@ def test_one_way_edges_are_followed_only_forwards():
         plan(dead_end, "at_a F", 3)
 
 
+def test_plan_ends_gives_the_cheapest_plan_to_each_end_that_meets_the_task_first(loop):
+    """From 0 "reach B or C" is met at B (3) along the top and at C (5) along the bottom; 6 is
+    reached only through one of them, so it is no end (that plan would go on after the task was
+    met). "reach A" has one end, however far round the ring A could also be reached."""
+    found = plan_ends(loop, "at_b at_c | F", 0, limit=5)
+    assert [(p.cells, p.cost) for p in found] == [([0, 1, 2, 3], 3.0), ([0, 4, 5], 3.0)]
+    assert (found[0].cells, found[0].cost) == (plan(loop, "at_b at_c | F", 0).cells, 3.0)
+    assert [p.cells for p in plan_ends(loop, "at_b at_c | F", 0, limit=1)] == [[0, 1, 2, 3]]
+    assert [p.cells for p in plan_ends(loop, "at_a F", 0, limit=5)] == [[0, 1]]
+    with pytest.raises(PlanningError, match="the start, cell 1 \\(A\\), is at_a, which the task"):
+        plan_ends(loop, "at_b F at_a ! G &", 1, limit=3)  # no plan: plan's reason
+    with pytest.raises(PlanningError, match="infinite-trace task"):
+        plan_ends(loop, "at_a F G", 0, limit=3)
+    with pytest.raises(PlanningError, match="limit must be at least 1"):
+        plan_ends(loop, "at_a F", 0, limit=0)
+
+
 def test_bad_edge_length_is_an_error(loop):
     loop.edges[0, 1]["length"] = -1.0
     with pytest.raises(PlanningError, match="edge 0-1 has no valid 'length'"):
@@ -314,6 +331,15 @@ def test_random_tasks_against_brute_force():
         assert found.cost == pytest.approx(exact)
         if not has_next(task):  # with X the optimum may hover or revisit; simple paths suffice
             assert found.cost <= simple_path_optimum(graph, task, start) + 1e-9
+        if ltl.semantics(task) == ltl.FINITE:
+            ends = plan_ends(graph, task, start, limit=len(graph))
+            assert (ends[0].cells, ends[0].cost) == (found.cells, found.cost)
+            assert len({p.cells[-1] for p in ends}) == len(ends)
+            assert [p.cost for p in ends] == sorted(p.cost for p in ends)
+            for p in ends:  # each meets the task, first at its last cell
+                assert ltl.accepts(task, trace(graph, p.cells))
+                assert not any(ltl.accepts(task, trace(graph, p.cells[:i]))
+                               for i in range(1, len(p.cells)))
     assert planned > 60 and failed > 5  # both outcomes are exercised
 
 

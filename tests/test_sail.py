@@ -133,21 +133,94 @@ def test_a_sentence_executes_the_best_reading_that_names_only_what_it_names(grid
     assert sail.unnamed({"at_sees_lamp", "at_object_hatrack"}, named,
                         {"at_object_hatrack"}) == set()  # the lamp has no name here
 
-    class Parser:  # a parser double: its n-best and the landmarks the sentence names
-        vocab = SimpleNamespace(landmarks={"at_object_hatrack": ["hatrack"],
-                                           "at_object_sofa": ["sofa"], "at_sees_sofa": []})
-
-        def parse(self, text):
-            return [SimpleNamespace(postfix=p) for p in ("at_sees_sofa F", "at_sees_hatrack F")]
-
-        def mentions(self, text):
-            return ["at_object_hatrack"]
-
+    text = "turn around to face the hatrack"
+    parser = NBestParser({text: [("at_sees_sofa F", -0.1), ("at_sees_hatrack F", -0.2)]},
+                         mentioned=["at_object_hatrack"])
     start = Pose(1, 6, 180)
-    postfix, poses, error = sail.execute(Parser(), sail.Walker(grid), start,
-                                         "turn around to face the hatrack")
+    postfix, poses, error = sail.execute(parser, sail.Walker(grid), start, text)
     assert (postfix, error) == ("at_sees_hatrack F", None)
     assert poses[0] == start and poses[-1] == Pose(1, 6, 0)  # two turns, no step
+
+
+class NBestParser:
+    """A parser double: each sentence's n-best (postfix, log-probability), best first, and the
+    landmarks a sentence names."""
+
+    vocab = SimpleNamespace(landmarks={"at_object_hatrack": ["hatrack"], "at_object_sofa": ["sofa"],
+                                       "at_object_lamp": ["lamp"], "at_sees_sofa": []})
+
+    def __init__(self, nbest: dict[str, list[tuple[str, float]]], mentioned=()):
+        self.nbest, self.mentioned = nbest, list(mentioned)
+
+    def parse(self, text):
+        return [SimpleNamespace(postfix=p, score=score) for p, score in self.nbest[text]]
+
+    def mentions(self, text):
+        return self.mentioned
+
+
+# At the hatrack (1, 5) facing east, "turn" is read left (north, into the wall: the hall ends
+# there) before right (south, down the hall to the easel at (1, 6)).
+AT_HATRACK_FACING_EAST = Pose(1, 5, 90)
+
+
+def turn(right: float) -> tuple[str, list[tuple[str, float]]]:
+    return "turn", [("at_heading_left F", -0.4), ("at_heading_right F", right)]
+
+
+def test_a_paragraph_read_whole_drops_a_reading_that_strands_the_next_sentence(grid):
+    """"turn. walk one segment forward": the top reading of the turn faces the wall, where the
+    walk (one segment, never turning) has no plan; sentence by sentence the walk is skipped and
+    the paragraph ends at the hatrack; read whole, the turn is read the other way and the walk
+    reaches the easel. A beam of one pose is still greedy and strands too."""
+    walk = ("walk one segment forward", [("at_steps_1 F at_heading_same G &", -0.1)])
+    follower = sail.Follower(NBestParser(dict([turn(-0.9), walk])), sail.Walker(grid))
+    texts = ["turn", walk[0]]
+    assert follower.readings(Pose(1, 5, 0), walk[0], sail.SENTENCE_BY_SENTENCE) == []
+    assert follower.paragraph(AT_HATRACK_FACING_EAST, texts, sail.SENTENCE_BY_SENTENCE) == \
+        Pose(1, 5, 0)
+    greedy = sail.Execution(formulas=2, ends=1, beam=1, cost_weight=0.0)
+    assert follower.paragraph(AT_HATRACK_FACING_EAST, texts, greedy) == Pose(1, 5, 0)
+    whole = sail.Execution(formulas=2, ends=1, beam=4, cost_weight=0.0)
+    assert follower.paragraph(AT_HATRACK_FACING_EAST, texts, whole) == Pose(1, 6, 180)
+    only_top = sail.Execution(formulas=1, ends=1, beam=4, cost_weight=0.0)
+    assert follower.paragraph(AT_HATRACK_FACING_EAST, texts, only_top) == Pose(1, 5, 0)
+
+
+def test_a_paragraph_read_whole_weighs_the_detour_a_reading_costs_the_next_sentence(grid):
+    """"turn. walk one segment": facing the wall the walk turns first (half a segment more) and
+    goes along the grass hall; facing south it walks straight to the easel. Without a cost
+    weight the likelier turn wins; at one log-probability unit per segment the half segment
+    outweighs the turn's 0.3 of log-probability: -0.4 - 0.5 - 1.5 < -0.7 - 0.5 - 1.0."""
+    walk = ("walk one segment", [("at_steps_1 F", -0.1)])
+    follower = sail.Follower(NBestParser(dict([turn(-0.7), walk])), sail.Walker(grid))
+    texts = ["turn", walk[0]]
+    free = sail.Execution(formulas=2, ends=1, beam=4, cost_weight=0.0)
+    weighed = sail.Execution(formulas=2, ends=1, beam=4, cost_weight=1.0)
+    [facing_wall] = follower.readings(Pose(1, 5, 0), walk[0], weighed)
+    assert facing_wall.cost == 1.5 and facing_wall.poses[-1].node in {(0, 5), (2, 5)}
+    assert follower.paragraph(AT_HATRACK_FACING_EAST, texts, free) == facing_wall.poses[-1]
+    assert follower.paragraph(AT_HATRACK_FACING_EAST, texts, weighed) == Pose(1, 6, 180)
+    assert follower.sentence(AT_HATRACK_FACING_EAST, "turn", weighed)[1][-1] == Pose(1, 5, 0)
+
+
+def test_a_sentence_reading_takes_each_end_pose_its_formula_can_stop_at(grid):
+    """"go to the end of the hall" from the easel facing north: the cheapest plan stops at the
+    hatrack (the hall ends north of it); the others are further hall ends, each reached without
+    passing one first, cheapest first."""
+    text = "go to the end of the hall"
+    follower = sail.Follower(NBestParser({text: [("at_hall_end F", -0.1)]}), sail.Walker(grid))
+    start = Pose(1, 6, 0)
+    one = follower.readings(start, text, sail.Execution(formulas=1, ends=1, beam=1,
+                                                        cost_weight=0.0))
+    several = follower.readings(start, text, sail.Execution(formulas=1, ends=sail.MAX_ENDS,
+                                                            beam=1, cost_weight=1.0))
+    assert [r.poses for r in one] == [(start, Pose(1, 5, 0))] == [several[0].poses]
+    assert len(several) > 1 and len({r.poses[-1] for r in several}) == len(several)
+    assert [r.cost for r in several] == sorted(r.cost for r in several)
+    assert all("at_hall_end" in grid.graph.nodes[grid.pose_id(r.poses[-1])]["props"] and
+               not any("at_hall_end" in grid.graph.nodes[grid.pose_id(p)]["props"]
+                       for p in r.poses[:-1]) for r in several)
 
 
 @pytest.mark.parametrize("name", MAP_NAMES)
@@ -251,11 +324,17 @@ def small_corpus(sail_dir: Path, out: Path, blocks: int) -> Path:
     return out
 
 
-def test_ltl_eval_sail_prints_tables_ii_and_iii_with_the_json_keys(sail_dir, tmp_path, capsys):
+def fold_models() -> Path:
+    """The repository's models folder, which must hold the three fold models."""
     models = ROOT / "models"
     if not all((models / f"sail-{m}" / "config.json").is_file() for m in MAP_NAMES):
         pytest.fail("models/sail-grid, sail-jelly and sail-l are needed: train them with "
                     "ltl-train --sail")
+    return models
+
+
+def test_ltl_eval_sail_prints_tables_ii_and_iii_with_the_json_keys(sail_dir, tmp_path, capsys):
+    models = fold_models()
     corpus = small_corpus(sail_dir, tmp_path / "sail", 12)
     out = tmp_path / "tables.json"
     assert evaluate.main(["--sail", str(corpus), "--model", str(models), "--json",
@@ -273,6 +352,27 @@ def test_ltl_eval_sail_prints_tables_ii_and_iii_with_the_json_keys(sail_dir, tmp
     assert figures["multi"]["n"] == 36 and sorted(figures["folds"]) == sorted(MAP_NAMES)
     assert figures["single"]["n"] == sum(f["single"]["n"] for f in figures["folds"].values())
     assert 0.0 < figures["single"]["goal_accuracy"] <= 1.0
+    assert figures["split"] == "test" and set(figures["execution"]) == {"single", "multi"}
+
+
+def test_ltl_eval_sail_dev_scores_each_fold_on_its_training_maps_dev_paragraphs(
+        sail_dir, tmp_path, capsys):
+    """--split dev: the settings' dev figures, each fold on the paragraphs its training held
+    out (one of the first 12 of each of its two training maps), never on its test map."""
+    models = fold_models()
+    corpus = small_corpus(sail_dir, tmp_path / "sail", 12)
+    out = tmp_path / "dev.json"
+    assert evaluate.main(["--sail", str(corpus), "--model", str(models), "--split", "dev",
+                          "--json", str(out)]) == 0
+    assert "the dev paragraphs of each fold's training maps" in capsys.readouterr().out
+    figures = json.loads(out.read_text())
+    assert figures["split"] == "dev" and figures["multi"]["n"] == 6
+    assert [f["multi"]["n"] for f in figures["folds"].values()] == [2, 2, 2]
+    _, dev = sail.split_paragraphs(load_map_data(corpus, "jelly")[1].paragraphs)
+    assert [p.id for _, ps, _ in sail.fold_paragraphs(corpus, "grid", "dev")[:1] for p in ps] \
+        == [p.id for p in dev]
+    with pytest.raises(SystemExit):
+        evaluate.main(["--sail", str(corpus), "--model", str(models), "--split", "train"])
 
 
 def test_ltl_eval_sail_refuses_a_fold_model_that_saw_its_test_map(sail_dir, tmp_path, capsys):

@@ -5,7 +5,8 @@
     ltl-eval --all DATA_DIR (--model MODELS_DIR | --baseline) [--json OUT] [--split ...]
     ltl-eval --all DATA_DIR --model LOO_DIR --leave-one-out [--compare MODELS_DIR] --split dev
     ltl-eval --patterns CSV --env ENV [--model DIR] [--json OUT]
-    ltl-eval --sail SAIL_DIR --model MODELS_DIR [--json OUT]    (Tables II and III: ``sail``)
+    ltl-eval --sail SAIL_DIR --model MODELS_DIR [--json OUT] [--split dev]
+             (Tables II and III on the test maps, or on the folds' dev paragraphs: ``sail``)
 
 ``--last-mention`` in place of a model scores the untrained reference that takes the landmark
 named last as the goal: the floor any trained parser should clear.
@@ -428,7 +429,8 @@ def _run(args: argparse.Namespace) -> dict:
     """The figures ``main`` asked for, printed, as the JSON payload."""
     if args.sail is not None:
         from ltl_parser_node.sail import evaluate_sail, format_tables
-        payload = evaluate_sail(args.sail, args.model)
+        payload = evaluate_sail(args.sail, args.model,
+                                split="dev" if args.split == "dev" else "test")
         print(format_tables(payload))
         return payload
     if args.patterns is not None:
@@ -487,15 +489,18 @@ def main(argv: Sequence[str] | None = None) -> int:
                          "folder holding sail-grid, sail-jelly, sail-l")
     ap.add_argument("--json", type=Path, metavar="OUT", help="write the figures as JSON")
     ap.add_argument("--split", choices=SPLITS, default="all",
-                    help="all rows, or the train / dev part of the fixed split by trajectory")
+                    help="all rows, or the train / dev part of the fixed split by trajectory "
+                         "(with --sail: dev scores each fold on its training maps' dev "
+                         "paragraphs instead of its test map)")
     ap.add_argument("--fallback", action="store_true",
                     help="when the best candidate cannot be planned, plan the next one")
     ap.add_argument("--rows", action="store_true",
                     help="put every row's prediction and error into the --json output")
     args = ap.parse_args(argv)
     if args.sail is not None and (args.model is None or args.all or args.landmarks or args.tsv
-                                  or args.patterns):
-        ap.error("--sail SAIL_DIR takes --model MODELS_DIR only")
+                                  or args.patterns or args.split == "train"):
+        ap.error("--sail SAIL_DIR takes --model MODELS_DIR and --split dev (the folds' dev "
+                 "paragraphs) only")
     torch.set_num_threads(1)  # one row at a time: extra threads only contend (2 shared cores)
     if args.patterns is None and args.sail is None:
         if not (args.model or args.baseline or args.last_mention):

@@ -12,15 +12,18 @@ sequence of intersections and for each token `ltl.simplify` removes. Besides the
 sentence gets proposals, small formulas over the propositions its trace shows (`proposals`):
 a search aid, each must still earn its reward. The training loop is `train.Trainer`'s.
 
-Evaluation (``ltl-eval --sail DIR --model DIR``; each fold's model never saw its test map). A
-sentence's formula is the first of its n-best that plans and names no item or numbered position
-the sentence does not name (`unnamed`; an item seen down the hall counts as naming it):
+Evaluation (``ltl-eval --sail DIR --model DIR``; each fold's model never saw its test map;
+``--split dev`` scores each fold on its training maps' dev paragraphs instead). A sentence is
+read as the formulas of its n-best that name no item or numbered position the sentence does not
+name (`unnamed`; an item seen down the hall counts as naming it), each with its plans; how many,
+and how parse score and plan cost combine, is an `Execution`, chosen on the dev paragraphs:
 
-
-- single sentences: goal accuracy, the share whose plan ends at the follower's end position
-  (the intersection, as Chen and Mooney score it; the heading too under ``pose_accuracy``);
-- paragraphs ("multi"): the sentences' formulas executed in turn, each planned from the end
-  pose of the previous plan; correct when the last plan ends at the paragraph's end position;
+- single sentences (`SINGLE_EXECUTION`): goal accuracy, the share whose best reading's plan
+  ends at the follower's end position (the intersection, as Chen and Mooney score it; the
+  heading too under ``pose_accuracy``);
+- paragraphs ("multi", `PARAGRAPH_EXECUTION`): read whole, a beam of end poses carried from
+  sentence to sentence (`Follower.paragraph`); correct when the best pose after the last
+  sentence is at the paragraph's end position;
 - path metrics per sentence, over the intersections of the planned and the followed path:
   precision and recall (multisets, as `metrics`), accuracy (the map's intersections classed on
   or off the path, the share classed right) and edit distance between the two sequences; on all
@@ -43,9 +46,9 @@ import torch
 from tqdm import tqdm
 
 from ltl_planner_node import ltl
-from ltl_planner_node.planner import PlanningError, plan
+from ltl_planner_node.planner import PlanningError, plan, plan_ends
 from ltl_parser_node.metrics import edit_distance, landmark_precision_recall
-from ltl_parser_node.model import ModelConfig, SemanticParser, Vocabulary
+from ltl_parser_node.model import Candidate, ModelConfig, SemanticParser, Vocabulary
 from ltl_parser_node.sail_data import MAP_NAMES, Instruction, Paragraph, SailData, load_map_data
 from ltl_parser_node.text import words
 from ltl_parser_node.train import METRICS_FILE, TrainConfig, Trainer, fit_and_save, \
@@ -53,6 +56,8 @@ from ltl_parser_node.train import METRICS_FILE, TrainConfig, Trainer, fit_and_sa
 from osm_map_server.sail import RELATIVE_HEADINGS, Pose, SailEnvironment, spoken_names
 
 PLAN_EXPANSIONS = 20_000
+MAX_ENDS = 8
+"""End poses planned per (start pose, formula) for reading a paragraph whole (`Execution`)."""
 HEADING_PROPOSITIONS = frozenset(RELATIVE_HEADINGS.values())
 DEV_FRACTION = 0.1
 """Share of the training maps' paragraphs held out for model selection (by paragraph)."""
@@ -114,6 +119,7 @@ class Walker:
     def __init__(self, env: SailEnvironment):
         self.env = env
         self._plans: dict[tuple[Pose, str], list[Pose] | None] = {}
+        self._ends: dict[tuple[Pose, str], list[tuple[tuple[Pose, ...], float]]] = {}
         self._labels: dict[tuple[Pose, ...], list[frozenset[str]]] = {}
 
     def labels(self, instruction: Instruction) -> list[frozenset[str]]:
@@ -138,6 +144,25 @@ class Walker:
             except (PlanningError, RecursionError):  # a wild formula's progression can explode
                 self._plans[key] = None
         return self._plans[key]
+
+    def ends(self, start: Pose, postfix: str) -> list[tuple[tuple[Pose, ...], float]]:
+        """(planned poses, cost) of the cheapest plan to each of up to `MAX_ENDS` end poses
+        (`planner.plan_ends`), cheapest first; [] when there is no plan."""
+        key = (start, postfix)
+        found = self._ends.get(key)
+        if found is None:
+            graph, at = self.env.graph_from(start), self.env.pose_id(start)
+            try:
+                if ltl.semantics(ltl.parse_postfix(postfix)) == ltl.INFINITE:
+                    plans = [plan(graph, postfix, at, max_expansions=PLAN_EXPANSIONS)]
+                else:  # a lasso has no end pose: its way in is what a follower walks
+                    plans = plan_ends(graph, postfix, at, MAX_ENDS,
+                                      max_expansions=PLAN_EXPANSIONS)
+                found = [(tuple(self.env.poses_of(p.cells)), p.cost) for p in plans]
+            except (PlanningError, RecursionError):  # as in `walk`
+                found = []
+            self._ends[key] = found
+        return found
 
 
 def intersections(poses: Sequence[Pose]) -> list[tuple[int, int]]:
@@ -241,8 +266,8 @@ class SailTrainer(Trainer):
 
     def dev_scores(self) -> dict:
         """Dev goal accuracy (position and pose) by planning each sentence's top parse."""
-        rows = [score_sentence(self.parser, self.walkers[ex.map_name], ex.instruction)
-                for ex in self.dev]
+        followers = {name: Follower(self.parser, w) for name, w in self.walkers.items()}
+        rows = [score_sentence(followers[ex.map_name], ex.instruction) for ex in self.dev]
         return {**summarize_sentences(rows), "reward": self.dev_reward()}
 
     def selection_key(self, dev: dict) -> tuple:
@@ -299,32 +324,144 @@ class SentenceScore:
     error: str | None
 
 
-def execute(parser: SemanticParser, walker: Walker, start: Pose,
-            text: str) -> tuple[str | None, list[Pose] | None, str | None]:
-    """(postfix, planned poses, error): the first n-best formula that names only what the
-    sentence names (`unnamed`) and plans from `start`."""
-    try:
-        candidates = parser.parse(text)
-        mentioned = set(parser.mentions(text))
-    except Exception as exc:  # a parser error is that sentence's failure, never the run's end
-        return None, None, f"parse: {exc}"
-    named = frozenset(p for p, names in parser.vocab.landmarks.items() if names)
-    for candidate in candidates:
-        if unnamed(ltl.propositions(ltl.parse_postfix(candidate.postfix)), named, mentioned):
-            continue
-        poses = walker.walk(start, candidate.postfix)
-        if poses is not None:
-            return candidate.postfix, poses, None
-    return (candidates[0].postfix if candidates else None), None, \
-        "plan: no candidate names only what the sentence names and plans"
+@dataclass(frozen=True)
+class Execution:
+    """How a follower executes sentences: each sentence's top `formulas` n-best formulas that
+    name only what it names (`unnamed`), each with the cheapest plans to up to `ends` end poses;
+    a reading scores its formula's log-probability minus `cost_weight` per segment its plan walks
+    (a quarter turn is `osm_map_server.sail.TURN_COST`). A paragraph is read whole: a beam of up
+    to `beam` end poses, each with the best total score of the readings that reach it, is carried
+    from sentence to sentence, so a reading of one sentence that leaves the next unexecutable, or
+    executable only by a long detour, loses to one that does not; the paragraph ends at the best
+    pose after its last sentence."""
+
+    formulas: int
+    ends: int
+    beam: int
+    cost_weight: float
+
+    def __post_init__(self):
+        if min(self.formulas, self.ends, self.beam) < 1 or not 0 <= self.cost_weight < math.inf:
+            raise ValueError(f"{self}: formulas, ends and beam must be at least 1 and "
+                             "cost_weight a finite number >= 0")
+
+
+SENTENCE_BY_SENTENCE = Execution(formulas=20, ends=1, beam=1, cost_weight=0.0)
+"""The first n-best formula that names only what the sentence names and plans, its cheapest
+plan; paragraphs from the single end pose of the previous sentence's plan."""
+SINGLE_EXECUTION = SENTENCE_BY_SENTENCE
+"""Single sentences: on the folds' dev paragraphs (676 sentences) every cost weight above 0 lost
+single-sentence goal accuracy (81.07% at 0, 80.03-80.33% at 0.25, 74.4% at 2) and more formulas
+or end poses change nothing at weight 0 (`scripts/sail_execution_sweep.py`)."""
+PARAGRAPH_EXECUTION = Execution(formulas=1, ends=4, beam=4, cost_weight=0.5)
+"""Paragraphs: the best of the sweep's 300 settings on the folds' dev paragraphs (140; 45.00%
+against 42.86% sentence by sentence), ties to the smallest search (`scripts/
+sail_execution_sweep.py`): the top formula of each sentence, the cheapest plans to up to 4 of
+its end poses, a beam of 4 poses, half a log-probability unit per segment walked."""
+
+
+@dataclass(frozen=True)
+class Reading:
+    """One way to execute a sentence from a pose: a formula and one of its plans."""
+
+    postfix: str
+    poses: tuple[Pose, ...]
+    log_prob: float
+    cost: float
+    rank: int  # the formula's place among the sentence's n-best that name only what it names
+    end_rank: int  # the plan's place among the formula's plans, cheapest first
+
+    def score(self, execution: Execution) -> float:
+        return self.log_prob - execution.cost_weight * self.cost
+
+
+class Follower:
+    """Executes one map's sentences with one parser, remembering each sentence's n-best and
+    each reading (paragraphs and settings repeat them)."""
+
+    def __init__(self, parser: SemanticParser, walker: Walker):
+        self.parser, self.walker = parser, walker
+        self.named = frozenset(p for p, names in parser.vocab.landmarks.items() if names)
+        self._candidates: dict[str, tuple[list[Candidate], str | None, str | None]] = {}
+        self._readings: dict[tuple[Pose, str], list[Reading]] = {}
+
+    def candidates(self, text: str) -> tuple[list[Candidate], str | None, str | None]:
+        """(the n-best formulas that name only what the sentence names, best first; the top
+        formula of the whole n-best, shown when none can be executed; the parse error)."""
+        found = self._candidates.get(text)
+        if found is None:
+            try:
+                ranked = self.parser.parse(text)
+                mentioned = set(self.parser.mentions(text))
+                error = None
+            except Exception as exc:  # a parser error is that sentence's failure, not the run's
+                ranked, mentioned, error = [], set(), f"parse: {exc}"
+            kept = [c for c in ranked if not unnamed(
+                ltl.propositions(ltl.parse_postfix(c.postfix)), self.named, mentioned)]
+            found = self._candidates[text] = (kept, ranked[0].postfix if ranked else None, error)
+        return found
+
+    def readings(self, start: Pose, text: str, execution: Execution) -> list[Reading]:
+        """The sentence's readings from `start` under `execution`, best score first (ties: the
+        n-best's order, then the cheaper plan)."""
+        key = (start, text)
+        every = self._readings.get(key)
+        if every is None:
+            kept = self.candidates(text)[0]
+            every = self._readings[key] = [
+                Reading(c.postfix, poses, c.score, cost, rank, end_rank)
+                for rank, c in enumerate(kept[:MAX_FORMULAS])
+                for end_rank, (poses, cost) in enumerate(self.walker.ends(start, c.postfix))]
+        chosen = [r for r in every if r.rank < execution.formulas and r.end_rank < execution.ends]
+        return sorted(chosen, key=lambda r: -r.score(execution))
+
+    def sentence(self, start: Pose, text: str,
+                 execution: Execution) -> tuple[str | None, list[Pose] | None, str | None]:
+        """(postfix, planned poses, error) of the sentence's best reading from `start`."""
+        found = self.readings(start, text, execution)
+        if found:
+            return found[0].postfix, list(found[0].poses), None
+        _, top, error = self.candidates(text)
+        return top, None, error or "plan: no candidate names only what the sentence names " \
+            "and plans"
+
+    def paragraph(self, start: Pose, texts: Sequence[str], execution: Execution) -> Pose:
+        """Where the paragraph ends, read whole (`Execution`). A pose from which a sentence has
+        no reading drops out of the beam; when none has one, every pose stays where it is (the
+        sentence is skipped)."""
+        beam = {start: 0.0}
+        for text in texts:
+            reached: dict[Pose, float] = {}
+            for pose, score in beam.items():
+                for r in self.readings(pose, text, execution):
+                    total = score + r.score(execution)
+                    if total > reached.get(r.poses[-1], -math.inf):
+                        reached[r.poses[-1]] = total
+            if reached:
+                best = sorted(reached.items(), key=lambda kv: -kv[1])[:execution.beam]
+                beam = dict(best)
+        return max(beam.items(), key=lambda kv: kv[1])[0]
+
+
+MAX_FORMULAS = 20
+"""The most n-best formulas an `Execution` may read per sentence (the parser's beam)."""
+
+
+def execute(parser: SemanticParser, walker: Walker, start: Pose, text: str,
+            execution: Execution = SENTENCE_BY_SENTENCE
+            ) -> tuple[str | None, list[Pose] | None, str | None]:
+    """(postfix, planned poses, error) of one sentence from `start` (`Follower.sentence`)."""
+    return Follower(parser, walker).sentence(start, text, execution)
 
 
 def is_temporal(text: str) -> bool:
     return not TEMPORAL_WORDS.isdisjoint(words(text))
 
 
-def score_sentence(parser: SemanticParser, walker: Walker, ins: Instruction) -> SentenceScore:
-    postfix, planned, error = execute(parser, walker, ins.start, ins.text)
+def score_sentence(follower: Follower, ins: Instruction,
+                   execution: Execution = SENTENCE_BY_SENTENCE) -> SentenceScore:
+    walker = follower.walker
+    postfix, planned, error = follower.sentence(ins.start, ins.text, execution)
     truth = intersections(ins.poses)
     predicted = intersections(planned) if planned else []
     precision, recall = landmark_precision_recall(predicted, truth)
@@ -352,15 +489,10 @@ def summarize_sentences(rows: Sequence[SentenceScore]) -> dict:
             "failures": sum(r.error is not None for r in rows)}
 
 
-def score_paragraph(parser: SemanticParser, walker: Walker, paragraph: Paragraph) -> bool:
-    """Execute the sentences in turn, each from where the previous plan ended (staying put when
-    a sentence cannot be planned); correct when the walk ends at the paragraph's end position."""
-    pose = paragraph.start
-    for sentence in paragraph.sentences:
-        _, planned, _ = execute(parser, walker, pose, sentence.text)
-        if planned:
-            pose = planned[-1]
-    return pose.node == paragraph.end.node
+def score_paragraph(follower: Follower, paragraph: Paragraph, execution: Execution) -> bool:
+    """Whether the paragraph, read whole (`Follower.paragraph`), ends at its end position."""
+    end = follower.paragraph(paragraph.start, [s.text for s in paragraph.sentences], execution)
+    return end.node == paragraph.end.node
 
 
 def fold_model_dir(model_root: Path, test_map: str) -> Path:
@@ -368,14 +500,38 @@ def fold_model_dir(model_root: Path, test_map: str) -> Path:
     return Path(model_root) / f"sail-{test_map}"
 
 
-def evaluate_fold(parser: SemanticParser, env: SailEnvironment, data: SailData) -> dict:
-    """One fold's figures: single sentences, paragraphs, path metrics on all and temporal
-    sentences (the JSON shape of `evaluate_sail`, without the folds)."""
+SPLITS = ("test", "dev")
+"""What a fold is scored on: its test map, or the dev paragraphs of its training maps (the
+`DEV_FRACTION` that `train_fold` held out for model selection; settings are chosen there)."""
+
+
+def fold_paragraphs(data_dir: Path, test_map: str,
+                    split: str) -> list[tuple[SailEnvironment, list[Paragraph], int]]:
+    """(environment, paragraphs, malformed blocks) of each map a fold is scored on (`SPLITS`)."""
+    if split not in SPLITS:
+        raise ValueError(f"unknown split {split!r} (one of {', '.join(SPLITS)})")
+    parts = []
+    for name in [test_map] if split == "test" else [m for m in MAP_NAMES if m != test_map]:
+        env, data = load_map_data(data_dir, name)
+        paragraphs = data.paragraphs if split == "test" else split_paragraphs(data.paragraphs)[1]
+        parts.append((env, paragraphs, data.malformed))
+    return parts
+
+
+def evaluate_fold(parser: SemanticParser,
+                  parts: Sequence[tuple[SailEnvironment, Sequence[Paragraph], int]],
+                  single: Execution, multi: Execution) -> dict:
+    """One fold's figures: single sentences (executed by `single`), paragraphs (by `multi`),
+    path metrics on all and temporal sentences (the JSON shape of `evaluate_sail`, without the
+    folds)."""
     started = time.perf_counter()
-    walker = Walker(env)
-    rows = [score_sentence(parser, walker, s) for s in data.instructions]
-    multi = [score_paragraph(parser, walker, p) for p in data.paragraphs]
-    return _figures(rows, multi, time.perf_counter() - started, data.malformed)
+    rows, paragraphs_right, malformed = [], [], 0
+    for env, paragraphs, skipped in parts:
+        follower = Follower(parser, Walker(env))
+        rows += [score_sentence(follower, s, single) for p in paragraphs for s in p.sentences]
+        paragraphs_right += [score_paragraph(follower, p, multi) for p in paragraphs]
+        malformed += skipped
+    return _figures(rows, paragraphs_right, time.perf_counter() - started, malformed)
 
 
 def _figures(rows: Sequence[SentenceScore], multi: Sequence[bool], seconds: float,
@@ -393,11 +549,14 @@ def _figures(rows: Sequence[SentenceScore], multi: Sequence[bool], seconds: floa
             "_rows": list(rows), "_multi": list(multi)}
 
 
-def evaluate_sail(data_dir: Path, model_root: Path) -> dict:
+def evaluate_sail(data_dir: Path, model_root: Path, split: str = "test",
+                  single: Execution = SINGLE_EXECUTION,
+                  multi: Execution = PARAGRAPH_EXECUTION) -> dict:
     """The three folds (each scored by MODEL_ROOT/sail-<map>, which never saw that map) and
-    their pooled figures: every sentence and paragraph of the corpus counted once."""
+    their pooled figures: on the test maps every sentence and paragraph of the corpus counted
+    once; on the dev split (`SPLITS`) each fold's held-out paragraphs of its training maps."""
     from ltl_parser_node.evaluate import EvaluationError, load_any_parser
-    folds, rows, multi = {}, [], []
+    folds, rows, multi_right = {}, [], []
     started = time.perf_counter()
     for name in MAP_NAMES:
         model_dir = fold_model_dir(model_root, name)
@@ -407,19 +566,21 @@ def evaluate_sail(data_dir: Path, model_root: Path) -> dict:
                                   f"{model_dir})")
         try:
             parser = load_any_parser(model_dir)
-            env, data = load_map_data(data_dir, name)
+            parts = fold_paragraphs(data_dir, name, split)
         except (ValueError, RuntimeError, OSError) as exc:
             raise EvaluationError(f"{name} fold: {exc}") from exc
         if name in parser.info.get("train_maps", ()):
             raise EvaluationError(f"{model_dir} was trained on the {name} map: a fold's model "
                                   "must never have seen its test map")
-        folds[name] = evaluate_fold(parser, env, data)
+        folds[name] = evaluate_fold(parser, parts, single, multi)
         rows += folds[name].pop("_rows")
-        multi += folds[name].pop("_multi")
-    pooled = _figures(rows, multi, time.perf_counter() - started,
+        multi_right += folds[name].pop("_multi")
+    pooled = _figures(rows, multi_right, time.perf_counter() - started,
                       sum(f["malformed_blocks"] for f in folds.values()))
     del pooled["_rows"], pooled["_multi"]
-    return {**pooled, "folds": folds, "temporal_words": sorted(TEMPORAL_WORDS),
+    return {**pooled, "folds": folds, "split": split,
+            "execution": {"single": asdict(single), "multi": asdict(multi)},
+            "temporal_words": sorted(TEMPORAL_WORDS),
             "paper_table_ii": PAPER_TABLE_II, "paper_table_iii": PAPER_TABLE_III}
 
 
@@ -427,16 +588,25 @@ def _percent(value: float | None) -> str:
     return "-" if value is None else f"{value:.2f}"
 
 
+def _execution(setting: dict) -> str:
+    return (f"top {setting['formulas']} formulas x {setting['ends']} end poses, beam "
+            f"{setting['beam']}, cost weight {setting['cost_weight']:g}")
+
+
 def format_tables(result: dict) -> str:
     """Table II (goal accuracy beside the paper's rows) and Table III (path metrics)."""
-    folds = result["folds"]
-    lines = ["Table II: goal accuracy (%), 3 folds (train on two maps, test on the third); "
-             "paragraphs executed sentence by sentence",
+    folds, dev = result["folds"], result["split"] == "dev"
+    where = "the dev paragraphs of each fold's training maps" if dev else \
+        "train on two maps, test on the third"
+    lines = [f"Table II: goal accuracy (%), 3 folds ({where})",
+             "execution: " + "; ".join(f"{kind} {_execution(result['execution'][kind])}"
+                                       for kind in ("single", "multi")),
              f"{'':<30}{'single':>9}{'multi':>9}"]
     lines.append(f"{'ours (pooled)':<30}{100 * result['single']['goal_accuracy']:>9.2f}"
                  f"{100 * result['multi']['goal_accuracy']:>9.2f}")
     for name, fold in folds.items():
-        lines.append(f"{'  test on ' + name:<30}{100 * fold['single']['goal_accuracy']:>9.2f}"
+        label = f"  {name} fold, dev" if dev else f"  test on {name}"
+        lines.append(f"{label:<30}{100 * fold['single']['goal_accuracy']:>9.2f}"
                      f"{100 * fold['multi']['goal_accuracy']:>9.2f}")
     for who, (single, multi) in result["paper_table_ii"].items():
         lines.append(f"{who:<30}{_percent(single):>9}{_percent(multi):>9}")

@@ -26,7 +26,8 @@ the smaller, and a proposition false in c makes the state a dead end. Distances 
 Dijkstra runs from the landmark cells, computed once per graph and kept in the graph's
 `MapIndex` (with its adjacency and labels) while the graph object lives: a map graph is read-only
 once planned on. Queue ties break on cost so far, then cell id, then insertion order, so one
-graph and task always give the same plan.
+graph and task always give the same plan. `plan_ends` carries the same search on past its first
+answer, for the cheapest plan to each of several end cells.
 """
 from __future__ import annotations
 
@@ -37,7 +38,7 @@ import itertools
 import math
 import weakref
 from dataclasses import dataclass, field
-from typing import Callable, Iterable
+from typing import Callable, Iterable, Iterator
 
 import networkx as nx
 import numpy as np
@@ -98,6 +99,51 @@ def plan(graph: nx.Graph, formula: Formula | str, start: int, *,
     start not a cell, propositions the map does not have, an unsatisfiable task (naming the
     landmark that blocks it where one can be named), or the search budget spent.
     """
+    if not 0 <= cycle_weight < math.inf:
+        raise PlanningError(f"cycle_weight must be >= 0, got {cycle_weight}")
+    index, task = _checked_task(graph, formula, start, max_expansions, deadline)
+    budget = Budget(max_expansions, deadline)
+    with _collector_paused():
+        if ltl.semantics(task) == ltl.INFINITE:
+            return _plan_lasso(index, task, start, cycle_weight, budget)
+        return _plan_path(index, task, start, budget)
+
+
+def plan_ends(graph: nx.Graph, formula: Formula | str, start: int, limit: int, *,
+              max_expansions: int = DEFAULT_MAX_EXPANSIONS,
+              deadline: float | None = DEFAULT_DEADLINE_S) -> list[Plan]:
+    """The cheapest plan to each of up to `limit` different end cells of a finite task, cheapest
+    first (the first is `plan`'s). A plan stops the first time its task is met (the search never
+    extends an accepting state), so each is a different way to do the task, not one way and a
+    walk after it: "go to the end of the hall" ends at each hall end the walker can reach.
+
+    The same search as `plan`, carried on past its first answer; fewer than `limit` plans when
+    the budget runs out or no other end exists. Raises PlanningError as `plan` does, and for an
+    infinite-trace task (a lasso has no end cell).
+    """
+    if limit < 1:
+        raise PlanningError(f"limit must be at least 1, got {limit}")
+    index, task = _checked_task(graph, formula, start, max_expansions, deadline)
+    if ltl.semantics(task) == ltl.INFINITE:
+        raise PlanningError(f"the formula {ltl.to_infix(task)} is an infinite-trace task: its "
+                            "plan is a lasso, with no end cell")
+    budget = Budget(max_expansions, deadline)
+    with _collector_paused():
+        product = _Product(index, task, budget.check)
+        found: dict[int, tuple[list[int], float]] = {}
+        for cells, cost in product.accepting(start, budget):
+            found.setdefault(cells[-1], (cells, cost))
+            if len(found) == limit:
+                break
+        if not found:
+            raise _no_path(index, task, start, budget, product)
+    return [_path_plan(index, task, cells, cost, budget.expansions)
+            for cells, cost in sorted(found.values(), key=lambda found: found[1])]
+
+
+def _checked_task(graph: nx.Graph, formula: Formula | str, start: int, max_expansions: int,
+                  deadline: float | None) -> tuple["MapIndex", Formula]:
+    """The graph's index and the task, or PlanningError naming what is wrong with the request."""
     task = as_formula(formula)
     check_size(task)
     if start not in graph:
@@ -106,19 +152,13 @@ def plan(graph: nx.Graph, formula: Formula | str, start: int, *,
         raise PlanningError(f"max_expansions must be at least 1, got {max_expansions}")
     if deadline is not None and not deadline > 0:
         raise PlanningError(f"deadline must be a positive number of seconds, got {deadline}")
-    if not 0 <= cycle_weight < math.inf:
-        raise PlanningError(f"cycle_weight must be >= 0, got {cycle_weight}")
     index = MapIndex.of(graph)
     unknown = ltl.propositions(task) - index.propositions
     if unknown:
         known = ", ".join(sorted(index.propositions)) or "none"
         raise PlanningError(f"unknown proposition(s) {', '.join(sorted(unknown))}: not in the "
                             f"map (the map has {known})")
-    budget = Budget(max_expansions, deadline)
-    with _collector_paused():
-        if ltl.semantics(task) == ltl.INFINITE:
-            return _plan_lasso(index, task, start, cycle_weight, budget)
-        return _plan_path(index, task, start, budget)
+    return index, task
 
 
 @contextlib.contextmanager
@@ -141,13 +181,24 @@ def _plan_path(index: "MapIndex", task: Formula, start: int, budget: Budget) -> 
     product = _Product(index, task, budget.check)
     found = product.search(start, budget)
     if found is None:
-        raise PlanningError(_why_no_plan(
-            index, task, start, budget, product.exhausted,
-            lambda first: _satisfiable(product, first, set(index.labels.values()), budget)))
+        raise _no_path(index, task, start, budget, product)
     cells, cost = found
+    return _path_plan(index, task, cells, cost, budget.expansions)
+
+
+def _no_path(index: "MapIndex", task: Formula, start: int, budget: Budget,
+             product: "_Product") -> PlanningError:
+    """The error for a finite task whose search found no accepting path."""
+    return PlanningError(_why_no_plan(
+        index, task, start, budget, product.exhausted,
+        lambda first: _satisfiable(product, first, set(index.labels.values()), budget)))
+
+
+def _path_plan(index: "MapIndex", task: Formula, cells: list[int], cost: float,
+               expansions: int) -> Plan:
     names = _landmarks(index, cells)
     return Plan(cells=cells, landmarks=names, propositions=[ltl.proposition(n) for n in names],
-                cost=cost, formula=task, expansions=budget.expansions)
+                cost=cost, formula=task, expansions=expansions)
 
 
 def _plan_lasso(index: "MapIndex", task: Formula, start: int, weight: float,
@@ -404,12 +455,18 @@ class _Product:
     def search(self, start: int, budget: Budget) -> tuple[list[int], float] | None:
         """The cheapest accepting path as (cells, cost), or None: then `exhausted` says whether
         every reachable product state was ruled out (else the budget ran out)."""
-        try:
-            return self._search(start, budget)
-        except SearchCut:
-            return None  # the deadline passed inside a progression step or a bound
+        return next(self.accepting(start, budget), None)
 
-    def _search(self, start: int, budget: Budget) -> tuple[list[int], float] | None:
+    def accepting(self, start: int, budget: Budget) -> Iterator[tuple[list[int], float]]:
+        """Accepting paths as (cells, cost), cheapest first, each ending at the first accepting
+        state on it (an accepting state is never extended); when they run out, `exhausted` says
+        whether every reachable product state was ruled out (else the budget ran out)."""
+        try:
+            yield from self._accepting(start, budget)
+        except SearchCut:
+            return  # the deadline passed inside a progression step or a bound
+
+    def _accepting(self, start: int, budget: Budget) -> Iterator[tuple[list[int], float]]:
         labels, moves, position = self.index.labels, self.index.moves, self.index.position
         first = (start, self.task)
         best: dict[tuple[int, int], float] = {first: 0.0}
@@ -425,9 +482,10 @@ class _Product:
                 continue  # a cheaper copy of this state was queued later
             label = labels[cell]
             if self.ends(fid, label):
-                return _unwind(parent, (cell, fid)), g
+                yield _unwind(parent, (cell, fid)), g
+                continue
             if not budget.spend():
-                return None
+                return
             rest = self.progress(fid, label)
             if rest == 0:
                 continue  # progressed to FALSE
@@ -444,7 +502,6 @@ class _Product:
                     parent[state] = (cell, fid)
                     heapq.heappush(queue, (cost + h, cost, nxt, next(order), rest))
         self.exhausted = True
-        return None
 
 
 def _unwind(parent: dict, state: tuple[int, int] | None) -> list[int]:
