@@ -20,15 +20,17 @@ from ltl_parser_node import sail
 from ltl_parser_node.evaluate import load_any_parser
 from ltl_parser_node.sail_data import MAP_NAMES
 
-FORMULAS = (1, 3, 5, 10, 20)
-ENDS = (1, 2, 4, 8)
+FORMULAS = (1, 3, 5, 20)
+ENDS = (1, 4, 8)
 BEAMS = (1, 4, 16)
-COST_WEIGHTS = (0.0, 0.25, 0.5, 1.0, 2.0)
+COST_WEIGHTS = (0.0, 0.25, 0.5, 1.0)
+START_HEADINGS = (False, True)  # given, or read from the sentences
 
 
 def simplicity(setting: sail.Execution) -> tuple:
-    """Ties go to the smaller search and the lighter cost weight."""
-    return (setting.beam, setting.formulas, setting.ends, setting.cost_weight)
+    """Ties go to the given start heading, the smaller search and the lighter cost weight."""
+    return (setting.read_start_heading, setting.beam, setting.formulas, setting.ends,
+            setting.cost_weight)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -47,8 +49,8 @@ def main(argv: list[str] | None = None) -> int:
     singles: dict[tuple, float] = {}
     results = []
     grid = [sail.SENTENCE_BY_SENTENCE] + [
-        sail.Execution(k, e, b, w) for k, e, b, w in itertools.product(FORMULAS, ENDS, BEAMS,
-                                                                        COST_WEIGHTS)]
+        sail.Execution(k, e, b, w, h) for k, e, b, w, h in itertools.product(
+            FORMULAS, ENDS, BEAMS, COST_WEIGHTS, START_HEADINGS)]
     for i, setting in enumerate(grid):
         multi = sum(sail.score_paragraph(f, p, setting) for f, ps in folds for p in ps)
         key = (setting.formulas, setting.ends, setting.cost_weight)
@@ -60,12 +62,14 @@ def main(argv: list[str] | None = None) -> int:
         if i % 20 == 0:
             print(f"{i + 1}/{len(grid)} settings", file=sys.stderr, flush=True)
     print(f"dev: {n_paragraphs} paragraphs, {n_sentences} sentences (3 folds pooled)")
-    print(f"{'formulas':>9}{'ends':>6}{'beam':>6}{'weight':>8}{'multi %':>9}{'single %':>10}")
+    print(f"{'formulas':>9}{'ends':>6}{'beam':>6}{'weight':>8}{'heading':>9}{'multi %':>9}"
+          f"{'single %':>10}")
     ranked = sorted(results, key=lambda r: (-r["multi"], simplicity(sail.Execution(
-        r["formulas"], r["ends"], r["beam"], r["cost_weight"]))))
+        r["formulas"], r["ends"], r["beam"], r["cost_weight"], r["read_start_heading"]))))
     for r in ranked:
+        heading = "read" if r["read_start_heading"] else "given"
         print(f"{r['formulas']:>9}{r['ends']:>6}{r['beam']:>6}{r['cost_weight']:>8g}"
-              f"{100 * r['multi']:>9.2f}{100 * r['single']:>10.2f}")
+              f"{heading:>9}{100 * r['multi']:>9.2f}{100 * r['single']:>10.2f}")
     if args.json:
         args.json.write_text(json.dumps({"paragraphs": n_paragraphs, "sentences": n_sentences,
                                          "results": ranked}, indent=1) + "\n")

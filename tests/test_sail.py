@@ -204,6 +204,20 @@ def test_a_paragraph_read_whole_weighs_the_detour_a_reading_costs_the_next_sente
     assert follower.sentence(AT_HATRACK_FACING_EAST, "turn", weighed)[1][-1] == Pose(1, 5, 0)
 
 
+def test_a_paragraph_may_read_its_start_heading_from_its_sentences(grid):
+    """"turn left. walk straight on to the lamp", given at the hatrack facing the wall (north):
+    from that heading the left turn faces west, where no straight walk reaches the lamp (south),
+    so the walk is skipped; with the start heading read from the sentences, the start facing
+    west makes the left turn face south and the walk reaches the lamp."""
+    nbest = {"turn left": [("at_heading_left F", -0.1)],
+             "walk straight on to the lamp": [("at_object_lamp F at_heading_same G &", -0.1)]}
+    follower = sail.Follower(NBestParser(nbest, mentioned=["at_object_lamp"]), sail.Walker(grid))
+    given = sail.Execution(formulas=1, ends=1, beam=4, cost_weight=0.0)
+    read = sail.Execution(formulas=1, ends=1, beam=4, cost_weight=0.0, read_start_heading=True)
+    assert follower.paragraph(Pose(1, 5, 0), list(nbest), given) == Pose(1, 5, 270)
+    assert follower.paragraph(Pose(1, 5, 0), list(nbest), read) == Pose(1, 7, 180)
+
+
 def test_a_sentence_reading_takes_each_end_pose_its_formula_can_stop_at(grid):
     """"go to the end of the hall" from the easel facing north: the cheapest plan stops at the
     hatrack (the hall ends north of it); the others are further hall ends, each reached without

@@ -53,7 +53,7 @@ from ltl_parser_node.sail_data import MAP_NAMES, Instruction, Paragraph, SailDat
 from ltl_parser_node.text import words
 from ltl_parser_node.train import METRICS_FILE, TrainConfig, Trainer, fit_and_save, \
     seed_everything
-from osm_map_server.sail import RELATIVE_HEADINGS, Pose, SailEnvironment, spoken_names
+from osm_map_server.sail import HEADINGS, RELATIVE_HEADINGS, Pose, SailEnvironment, spoken_names
 
 PLAN_EXPANSIONS = 20_000
 MAX_ENDS = 8
@@ -333,12 +333,16 @@ class Execution:
     to `beam` end poses, each with the best total score of the readings that reach it, is carried
     from sentence to sentence, so a reading of one sentence that leaves the next unexecutable, or
     executable only by a long detour, loses to one that does not; the paragraph ends at the best
-    pose after its last sentence."""
+    pose after its last sentence. With `read_start_heading` the paragraph's start heading is
+    itself read from the sentences: the beam starts at the start intersection facing each way,
+    all scored alike (the writer could not know which way the follower would face: 690 of the
+    corpus's 700 paragraphs start facing heading 0 whatever their first sentence says)."""
 
     formulas: int
     ends: int
     beam: int
     cost_weight: float
+    read_start_heading: bool = False
 
     def __post_init__(self):
         if min(self.formulas, self.ends, self.beam) < 1 or not 0 <= self.cost_weight < math.inf:
@@ -353,11 +357,13 @@ SINGLE_EXECUTION = SENTENCE_BY_SENTENCE
 """Single sentences: on the folds' dev paragraphs (676 sentences) every cost weight above 0 lost
 single-sentence goal accuracy (81.07% at 0, 80.03-80.33% at 0.25, 74.4% at 2) and more formulas
 or end poses change nothing at weight 0 (`scripts/sail_execution_sweep.py`)."""
-PARAGRAPH_EXECUTION = Execution(formulas=1, ends=4, beam=4, cost_weight=0.5)
-"""Paragraphs: the best of the sweep's 300 settings on the folds' dev paragraphs (140; 45.00%
-against 42.86% sentence by sentence), ties to the smallest search (`scripts/
-sail_execution_sweep.py`): the top formula of each sentence, the cheapest plans to up to 4 of
-its end poses, a beam of 4 poses, half a log-probability unit per segment walked."""
+PARAGRAPH_EXECUTION = Execution(formulas=20, ends=1, beam=4, cost_weight=0.25,
+                                read_start_heading=True)
+"""Paragraphs: the best of the sweep's settings on the folds' dev paragraphs (140: 47.86%
+against 42.86% sentence by sentence and 45.00% for the best with the start heading given),
+ties to the smallest search (`scripts/sail_execution_sweep.py`): the start heading read, every
+n-best formula, its cheapest plan, a beam of 4 poses, a quarter of a log-probability unit per
+segment walked."""
 
 
 @dataclass(frozen=True)
@@ -429,7 +435,8 @@ class Follower:
         """Where the paragraph ends, read whole (`Execution`). A pose from which a sentence has
         no reading drops out of the beam; when none has one, every pose stays where it is (the
         sentence is skipped)."""
-        beam = {start: 0.0}
+        beam = {Pose(start.x, start.y, h) if execution.read_start_heading else start: 0.0
+                for h in (HEADINGS if execution.read_start_heading else [start.heading])}
         for text in texts:
             reached: dict[Pose, float] = {}
             for pose, score in beam.items():
@@ -590,7 +597,8 @@ def _percent(value: float | None) -> str:
 
 def _execution(setting: dict) -> str:
     return (f"top {setting['formulas']} formulas x {setting['ends']} end poses, beam "
-            f"{setting['beam']}, cost weight {setting['cost_weight']:g}")
+            f"{setting['beam']}, cost weight {setting['cost_weight']:g}"
+            + (", start heading read" if setting.get("read_start_heading") else ""))
 
 
 def format_tables(result: dict) -> str:

@@ -442,6 +442,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--epsilon", type=float)
     ap.add_argument("--no-memory", action="store_true", help="forget rewarded formulas")
     ap.add_argument("--max-minutes", type=float)
+    ap.add_argument("--word-dropout", type=float,
+                    help="share of words read as the unknown word in training (default 0)")
     args = ap.parse_args(argv)
     if args.sail is None and (args.landmarks is None or args.tsv is None):
         ap.error("give --landmarks and --tsv, or --sail SAIL_DIR --test-map MAP")
@@ -452,7 +454,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     else:
         base = TrainConfig()
     given = {"epochs": args.epochs, "beta": args.beta, "epsilon": args.epsilon,
-             "max_minutes": args.max_minutes}
+             "max_minutes": args.max_minutes, "word_dropout": args.word_dropout}
     config = replace(base, seed=args.seed, memory=not args.no_memory,
                      signals=tuple(s for s in args.signals.split(",") if s) if args.sail is None
                      else base.signals, **{k: v for k, v in given.items() if v is not None})
