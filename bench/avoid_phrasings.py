@@ -1,9 +1,11 @@
 """Does the Helsinki parser keep "never over X" clauses phrased in words it never trained on?
 
-Two sets of instructions, each asking to reach a goal while keeping away from another landmark:
+Three sets of instructions, each asking to reach a goal while keeping away from another landmark:
 - the human paraphrases of "always avoid a" in lang2ltl-symbolic (pattern global_avoidance, one
   landmark), with a Helsinki landmark for ``a`` and a goal added before or after;
-- the synthetic annotator's held-out template set B, trajectories with an avoid clause.
+- the synthetic annotator's held-out template set B, trajectories with an avoid clause;
+- `OWN_CASES`, written for this bench: one task (visit, sequence, landing, patrol) with an
+  avoid clause attached by "but", "while", "without", ", and" or a sentence of its own.
 For each, the share of top parses holding ``G !x`` for the landmark to avoid, and holding the
 goal. The lang2ltl formulas are never read: only which landmark the text asks to avoid.
 
@@ -22,6 +24,7 @@ from typing import Sequence
 
 from ltl_parser_node import text
 from ltl_parser_node.annotate import annotate
+from ltl_parser_node.interfaces import environment_landmarks
 from ltl_parser_node.model import SemanticParser
 from ltl_planner_node import ltl
 from osm_map_server.environment import load_environment
@@ -29,6 +32,26 @@ from osm_map_server.environment import load_environment
 ROOT = Path(__file__).resolve().parents[1]
 LANG2LTL = ROOT.parent / "shared" / "data" / "lang2ltl-symbolic" / "symbolic_batch12_noperm.csv"
 FORMS = ("Go to the {goal}, {avoid}.", "{avoid}. Fly to the {goal}.")
+OWN_CASES = (
+    ("Go to the Ateneum but never fly over the railway station", "Ateneum",
+     "Helsinki Central Railway Station"),
+    ("go to Porthania but avoid Kinopalatsi", "Porthania", "Kinopalatsi"),
+    ("Fly to Kaisa-talo while avoiding the Ateneum", "Kaisa-talo", "Ateneum"),
+    ("head to the National Theatre without flying over Kinopalatsi",
+     "Finnish National Theatre", "Kinopalatsi"),
+    ("Go to Porthania and then the Ateneum, but never over Metsätalo", "Ateneum", "Metsätalo"),
+    ("visit Kinopalatsi and Porthania but stay away from Kaisa-talo", "Porthania", "Kaisa-talo"),
+    ("Land at the Ateneum, but don't go anywhere near the National Theatre", "Ateneum",
+     "Finnish National Theatre"),
+    ("Keep flying between Porthania and Kinopalatsi, but never over the Ateneum", "Kinopalatsi",
+     "Ateneum"),
+    ("Go to Metsätalo. Do not fly over Porthania on the way.", "Metsätalo", "Porthania"),
+    ("Make your way to the Ateneum and make sure you don't pass over Kaisa-talo", "Ateneum",
+     "Kaisa-talo"),
+    ("Without going over the railway station, fly to Porthania", "Porthania",
+     "Helsinki Central Railway Station"),
+    ("I want you at Kinopalatsi, but the Ateneum is off limits", "Kinopalatsi", "Ateneum"),
+)
 
 
 def lang2ltl_cases(names: Sequence[str], path: Path) -> list[tuple[str, str, str]]:
@@ -70,10 +93,11 @@ def main(argv: Sequence[str] | None = None) -> None:
     if args.raw:
         text.canonical_avoid = list
     env = load_environment("helsinki")
-    parser = SemanticParser.load(args.model)
+    parser = SemanticParser.load(args.model).with_landmarks(environment_landmarks(env))
     human = lang2ltl_cases(list(env.names.values()), args.lang2ltl)
     print(f"lang2ltl global avoidance: {score(parser, human)}")
     print(f"template set B:            {score(parser, template_b_cases(env))}")
+    print(f"own phrasings:             {score(parser, list(OWN_CASES))}")
 
 
 if __name__ == "__main__":

@@ -204,3 +204,70 @@ def test_avoidance_said_after_the_first_stop_keeps_the_route_in_order() -> None:
                                           land=True)
     assert text.index("Alpha") < text.index("Delta") < text.index("Beta") \
         < text.index("land at Gamma"), text
+
+
+@pytest.mark.parametrize("clause", grammar.AVOID_BEFORE + grammar.AVOID_UNTIL_AFTER
+                         + tuple(c for cs in grammar.AVOID_AFTER.values() for c in cs))
+def test_every_avoid_clause_names_the_avoided_place_once(clause) -> None:
+    text = clause.format(x="Delta Dock", a="Alpha Hall")
+    assert "{" not in text and text.count("Delta Dock") == 1, clause
+
+
+def _constraint(formula: ltl.Formula) -> tuple[ltl.Formula, ltl.Formula] | None:
+    """(task, constraint) of an instruction whose constraint was attached by the annotator:
+    task & G !x (& G !y), or task & (!x U a)."""
+    if formula[0] != "&":
+        return None
+    task, c = formula[1], formula[2]
+    avoids = c[1:] if c[0] == "&" else (c,)
+    until = c[0] == "U" and c[1][0] == "!" and isinstance(c[1][1], str) and isinstance(c[2], str)
+    if until or all(a[0] == "G" and a[1][0] == "!" and isinstance(a[1][1], str) for a in avoids):
+        return task, c
+    return None
+
+
+@pytest.fixture(scope="module")
+def constrained_examples():
+    maps = [ann.random_map(random.Random(i), i) for i in range(3)]
+    examples = ann.PatternAnnotator(maps, seed=11).examples(500)
+    return [(e, *split) for e in examples if e.family in ann.CONSTRAINED_FAMILIES
+            and (split := _constraint(ltl.parse_postfix(e.formula))) is not None]
+
+
+def test_every_task_family_is_asked_with_an_avoid_clause(constrained_examples) -> None:
+    families = {e.family for e, _, _ in constrained_examples}
+    # global avoidance, the avoid family itself, is not given a second one
+    assert families >= set(ann.CONSTRAINED_FAMILIES) - {"global_avoidance"}, families
+    assert any(c[0] == "U" for _, _, c in constrained_examples)
+
+
+def test_but_while_without_and_a_second_sentence_all_attach_avoidance(constrained_examples) -> None:
+    said = [e.utterance.lower() for e, _, _ in constrained_examples]
+    for connective in (" but ", " while ", " without ", ", and ", ". "):
+        assert sum(connective in s for s in said) >= 5, connective
+
+
+def test_but_is_said_with_avoidance_at_least_as_often_as_with_an_order() -> None:
+    maps = [ann.random_map(random.Random(i), i) for i in range(3)]
+    examples = ann.PatternAnnotator(maps, seed=12).examples(400)
+    with_but = [e for e in examples if " but " in e.utterance.lower()]
+    avoiding = [e for e in with_but if " G " in f" {e.formula} " and "! G" in e.formula
+                or " U " in f" {e.formula} " and e.family in ann.AVOID_UNTIL_FAMILIES]
+    assert 2 * len(avoiding) >= len(with_but), (len(avoiding), len(with_but))
+
+
+def test_breaking_trajectories_do_the_task_and_cross_the_avoided_place(constrained_examples) -> None:
+    for e, task, constraint in constrained_examples:
+        avoided = {c[1][1] for c in (constraint[1:] if constraint[0] == "&" else (constraint,))}
+        crossing = [t for t in e.negative if P.holds(task, t) and not P.holds(constraint, t)]
+        assert crossing, e.utterance
+        states = [s for t in crossing
+                  for s in (t.prefix + t.cycle if isinstance(t, P.Lasso) else t)]
+        assert any(s & avoided for s in states), e.utterance
+
+
+def test_constrained_traces_for_go_to_x_but_never_over_y() -> None:
+    # "go to Alpha but never fly over Beta": a flight that reaches Alpha over Beta must break it
+    found = P.constrained_traces(random.Random(0), ("F", A), P.global_avoidance([B]))
+    assert all(P.holds(("&", ("F", A), ("G", ("!", B))), t) for t in found.positive)
+    assert any(P.holds(("F", A), t) and any(B in s for s in t) for t in found.negative)

@@ -483,6 +483,15 @@ FLIGHT_FAMILIES = ("flight", "choice", "end_at", "stay")
 """What a flight adds: a start, a route, landing and things to keep away from ("flight"), a
 choice, ending at a place, staying within one."""
 P_FLIGHT = 0.3
+P_CONSTRAINED, P_AVOID_UNTIL, P_AVOID_BEFORE_TASK = 0.35, 0.2, 0.2
+CONSTRAINED_FAMILIES = tuple(f for f in LANG2LTL_FAMILIES if f != "global_avoidance") + (
+    "choice", "end_at")
+"""The task families an avoid clause is attached to (with P_CONSTRAINED), so that "but",
+"while", "without" and ", and" are said with avoidance in every family, not mostly with order
+("but first", "but not before")."""
+AVOID_UNTIL_FAMILIES = ("visit", "sequenced_visit", "ordered_visit", "strictly_ordered_visit",
+                        "end_at")
+"""The families that also get "keep away from X until you reach A" (A one of the task's)."""
 _LIST_SIZES = {"visit": (1, 5), "patrolling": (1, 5), "global_avoidance": (1, 5),
                "sequenced_visit": (2, 5), "ordered_visit": (2, 5),
                "strictly_ordered_visit": (2, 5), "choice": (2, 4)}
@@ -491,12 +500,6 @@ _OPENERS = ("", "", "", "", "please", "drone,", "robot,", "okay,", "alright,", "
 _CLOSERS = (".", "", ".", " please.", "!", ", thanks.", " thank you.", ".")
 _STARTS = ("from {s},", "starting at {s},", "take off from {s} and", "leave {s} and",
            "begin at {s},", "starting from {s},", "you are at {s};", "departing {s},")
-_AVOIDS_AFTER = (", but avoid {x}", " while avoiding {x}", ", never over {x}",
-                 ", never flying over {x}", ". do not go near {x}", " and stay away from {x}",
-                 ", {x} must be avoided", ", without passing {x}", ", keeping clear of {x}",
-                 " but never enter {x}", ", and don't go to {x}", ", avoiding {x} at all times")
-_AVOIDS_BEFORE = ("avoid {x}.", "never fly over {x}.", "without going through {x},",
-                  "staying away from {x},", "{x} is off limits.", "do not enter {x}.")
 _LANDINGS = (", then land at {c}", " and finally land at {c}", ", and end at {c}",
              ", then finish at {c}", " before landing at {c}", ", ending at {c}")
 
@@ -511,7 +514,9 @@ def _avoiding_on_the_first_leg(rng: random.Random, names: Sequence[str], avoided
     first = grammar.render(grammar.PatternIntent("visit", (names[0],)), names[:1], rng)
     rest = [*names[1:-1], ("land at " if land else "") + names[-1]]
     then = rng.choice(_THENS)
-    return first + rng.choice(_AVOIDS_AFTER).format(x=avoided) + then + then.join(rest)
+    clause = rng.choice([c for style, cs in sorted(grammar.AVOID_AFTER.items())
+                         if style != "sentence" for c in cs])
+    return first + clause.format(x=avoided) + then + then.join(rest)
 
 
 def _route_formula(props: Sequence[str], land: bool) -> ltl.Formula:
@@ -547,9 +552,15 @@ class PatternAnnotator:
                   else rng.choice(LANG2LTL_FAMILIES))
         if family == "flight":
             text, formula = self._flight(lmap)
+            found = patterns.traces(rng, formula)
         else:
             text, formula = self._pattern(lmap, family)
-        found = patterns.traces(rng, formula)
+            if family in CONSTRAINED_FAMILIES and rng.random() < P_CONSTRAINED:
+                text, constraint = self._constrain(lmap, family, formula, text)
+                found = patterns.constrained_traces(rng, formula, constraint)
+                formula = ("&", formula, constraint)
+            else:
+                found = patterns.traces(rng, formula)
         if found is None:
             return None
         utterance = sentence_case([p for p in (rng.choice(_OPENERS), text) if p])
@@ -579,6 +590,26 @@ class PatternAnnotator:
             formula = build.build(*((props,) if build.takes == "list" else props))
         return grammar.render(intent, self._say(lmap, props), rng), formula
 
+    def _constrain(self, lmap: LandmarkMap, family: str, task: ltl.Formula,
+                   text: str) -> tuple[str, ltl.Formula]:
+        """The task's words with a clause keeping away from one or two other landmarks (the
+        whole flight, or until one of the task's landmarks is reached), and that constraint."""
+        rng = self.rng
+        named = sorted(ltl.propositions(task))
+        others = sorted(set(lmap.variants) - set(named))
+        if family in AVOID_UNTIL_FAMILIES and rng.random() < P_AVOID_UNTIL:
+            avoided, reached = rng.choice(others), rng.choice(named)
+            said_x, said_a = self._say(lmap, [avoided, reached])
+            clause = rng.choice(grammar.AVOID_UNTIL_AFTER).format(x=said_x, a=said_a)
+            return text + clause, patterns.past_avoidance(avoided, reached)
+        avoided = rng.sample(others, 1 if rng.random() < 0.8 else 2)
+        said = grammar.list_phrase(self._say(lmap, avoided), rng.choice(("and", "or")), rng)
+        if rng.random() < P_AVOID_BEFORE_TASK:
+            text = sentence_case([rng.choice(grammar.AVOID_BEFORE).format(x=said), text])
+        else:
+            text += grammar.avoid_after(rng).format(x=said)
+        return text, patterns.global_avoidance(avoided)
+
     def _flight(self, lmap: LandmarkMap) -> tuple[str, ltl.Formula]:
         """From a start (sometimes) along a route (sometimes ending with a landing), keeping
         away from one or two landmarks (sometimes)."""
@@ -607,11 +638,11 @@ class PatternAnnotator:
             said = grammar.list_phrase(self._say(lmap, avoid), rng.choice(("and", "or")), rng)
             where = rng.random()
             if where < 0.3:
-                parts.insert(0, rng.choice(_AVOIDS_BEFORE).format(x=said))
+                parts.insert(0, rng.choice(grammar.AVOID_BEFORE).format(x=said))
             elif where < 0.55 and len(route) > 1:
                 parts[-1] = _avoiding_on_the_first_leg(rng, names, said, land)
             else:
-                parts[-1] += rng.choice(_AVOIDS_AFTER).format(x=said)
+                parts[-1] += grammar.avoid_after(rng).format(x=said)
             formula = ("&", formula, patterns.global_avoidance(avoid))
         return sentence_case(parts), formula
 

@@ -300,6 +300,61 @@ TEMPLATES: dict[str, tuple[str, ...]] = {
 """The phrasings of each family; a family with a "2" twin has phrasings that need exactly two
 landmarks (the twin is used for pairs besides the list phrasings), "visit1" is visit of one."""
 
+AVOID_AFTER: dict[str, tuple[str, ...]] = {
+    "but": (", but never fly over {x}", " but never fly over {x}", ", but avoid {x}",
+            " but avoid {x}", ", but stay away from {x}", " but don't go near {x}",
+            ", but never go to {x}", ", but do not enter {x}", ", but keep away from {x}",
+            " but never pass over {x}", ", but {x} is off limits", ", but {x} must be avoided",
+            ", but not through {x}", ", but never over {x}", ", but don't fly over {x}",
+            ", but you can't go to {x}", " but never enter {x}", ", but never visit {x}",
+            " but keep clear of {x} the whole time", ", but whatever you do, avoid {x}"),
+    "while": (" while avoiding {x}", ", while avoiding {x}", " while staying away from {x}",
+              " while keeping clear of {x}", " while never flying over {x}",
+              ", all the while avoiding {x}", " while keeping out of {x}",
+              " while you stay away from {x}", " while not going near {x}"),
+    "without": (" without flying over {x}", ", without passing {x}", " without going through {x}",
+                " without ever entering {x}", " without visiting {x}", " without going near {x}",
+                " without crossing {x}", " without passing over {x}", ", without going to {x}"),
+    "and": (", and avoid {x}", " and never fly over {x}", " and stay away from {x}",
+            ", and don't go to {x}", ", and never go near {x}", ", and keep out of {x}",
+            " and avoid {x} at all times", ", and {x} must be avoided", " and do not visit {x}"),
+    "participle": (", avoiding {x}", ", never flying over {x}", ", avoiding {x} at all times",
+                   ", staying clear of {x}", ", keeping away from {x}", ", never over {x}"),
+    "sentence": (". avoid {x}", ". never fly over {x}", ". do not go near {x}",
+                 ". stay away from {x} at all times", ". {x} is off limits",
+                 ". {x} must be avoided", ". don't enter {x}", ". keep clear of {x}",
+                 ". you may not fly over {x}", "; avoid {x}", "; never go to {x}",
+                 ". under no circumstances go to {x}", ". and never fly over {x}",
+                 ", though never over {x}", ", just don't go near {x}"),
+}
+"""An avoid clause said after a task, by how English attaches it: "but", "while", "without",
+", and", a participle, or a sentence of its own. {x}: the landmarks kept away from."""
+
+AVOID_BEFORE = ("avoid {x}.", "never fly over {x}.", "without going through {x},",
+                "staying away from {x},", "{x} is off limits.", "do not enter {x}.",
+                "without ever flying over {x},", "while avoiding {x},", "avoiding {x},",
+                "never going near {x},", "keep away from {x} and", "don't fly over {x}, and",
+                "{x} must be avoided.", "never go to {x}, but")
+"""An avoid clause said before the task it constrains."""
+
+AVOID_UNTIL_AFTER = (", but don't enter {x} until you have been to {a}",
+                     ", but avoid {x} until you reach {a}",
+                     " but stay away from {x} until {a} has been visited",
+                     ", and don't go to {x} before {a}",
+                     " while staying out of {x} until you get to {a}",
+                     ", but never fly over {x} before reaching {a}",
+                     " without entering {x} before {a}",
+                     ". do not go near {x} until you have visited {a}",
+                     ", and keep out of {x} till you reach {a}",
+                     ", but not over {x} before {a}")
+"""A clause keeping away from {x} only until the task's landmark {a} is reached."""
+
+
+def avoid_after(rng: random.Random) -> str:
+    """An avoid clause to append, each way of attaching it equally likely."""
+    return rng.choice(AVOID_AFTER[rng.choice(sorted(AVOID_AFTER))])
+
+
 SEQUENCE_STYLES: tuple[Callable[[Sequence[str], random.Random], str], ...] = (
     lambda xs, r: ", then ".join(xs),
     lambda xs, r: " and then ".join(xs),

@@ -465,3 +465,19 @@ def traces(rng: random.Random, f: Formula, n_positive: int = 8, n_negative: int 
                                            lambda g: find(ltl.conj(f, ltl.neg(g))),
                                            lambda g: find(ltl.conj(g, ltl.neg(f))))
     return Traces(tuple(pos + extra_pos), tuple(neg + extra_neg))
+
+
+def constrained_traces(rng: random.Random, task: Formula, constraint: Formula,
+                       n_breaking: int = 3) -> Traces | None:
+    """Trajectories of task & constraint (`traces`), the breaking ones joined by trajectories
+    that do the task but break the constraint (fly over the avoided place): only those tell a
+    reading that drops the constraint from one that keeps it. None when the conjunction has
+    no satisfying trajectory."""
+    f = ltl.conj(task, constraint)
+    found = traces(rng, f)
+    if found is None:
+        return None
+    breaking = traces(rng, ltl.conj(task, ltl.neg(constraint)), n_positive=n_breaking,
+                      n_negative=0)
+    extra = tuple(t for t in breaking.positive if not holds(f, t)) if breaking else ()
+    return Traces(found.positive, found.negative + extra)
