@@ -5,7 +5,9 @@ Three sets of instructions, each asking to reach a goal while keeping away from 
   landmark), with a Helsinki landmark for ``a`` and a goal added before or after;
 - the synthetic annotator's held-out template set B, trajectories with an avoid clause;
 - `OWN_CASES`, written for this bench: one task (visit, sequence, landing, patrol) with an
-  avoid clause attached by "but", "while", "without", ", and" or a sentence of its own.
+  avoid clause attached by "but", "while", "without", ", and" or a sentence of its own;
+- `ATTACHED_FORMS` over `ATTACHED_PAIRS`: "go to X" with "but avoid Y", "but never fly over Y",
+  "while avoiding Y", "without flying over Y", each connective scored on its own.
 For each, the share of top parses holding ``G !x`` for the landmark to avoid, and holding the
 goal. The lang2ltl formulas are never read: only which landmark the text asks to avoid.
 
@@ -53,6 +55,14 @@ OWN_CASES = (
     ("I want you at Kinopalatsi, but the Ateneum is off limits", "Kinopalatsi", "Ateneum"),
 )
 
+ATTACHED_FORMS = ("go to {x} but avoid {y}", "Go to {x} but never fly over {y}",
+                  "fly to {x} while avoiding {y}", "go to {x} without flying over {y}")
+ATTACHED_PAIRS = (("the Ateneum", "Kinopalatsi"), ("Porthania", "the Ateneum"),
+                  ("Kaisa-talo", "Porthania"), ("Metsätalo", "the railway station"),
+                  ("the National Theatre", "Kaisa-talo"), ("Porthania", "Kinopalatsi"))
+SAID = {"the Ateneum": "Ateneum", "the railway station": "Helsinki Central Railway Station",
+        "the National Theatre": "Finnish National Theatre"}
+
 
 def lang2ltl_cases(names: Sequence[str], path: Path) -> list[tuple[str, str, str]]:
     """(instruction, goal, landmark to avoid) from each one-landmark global_avoidance row."""
@@ -98,6 +108,10 @@ def main(argv: Sequence[str] | None = None) -> None:
     print(f"lang2ltl global avoidance: {score(parser, human)}")
     print(f"template set B:            {score(parser, template_b_cases(env))}")
     print(f"own phrasings:             {score(parser, list(OWN_CASES))}")
+    for form in ATTACHED_FORMS:
+        cases = [(form.format(x=x, y=y), SAID.get(x, x), SAID.get(y, y))
+                 for x, y in ATTACHED_PAIRS]
+        print(f"{form!r:38} {score(parser, cases)}")
 
 
 if __name__ == "__main__":

@@ -271,3 +271,13 @@ def test_constrained_traces_for_go_to_x_but_never_over_y() -> None:
     found = P.constrained_traces(random.Random(0), ("F", A), P.global_avoidance([B]))
     assert all(P.holds(("&", ("F", A), ("G", ("!", B))), t) for t in found.positive)
     assert any(P.holds(("F", A), t) and any(B in s for s in t) for t in found.negative)
+
+
+@pytest.mark.skipif(not MONA_AVAILABLE, reason="needs MONA (Debian package 'mona')")
+def test_a_formula_mona_gives_no_answer_for_is_not_called_equivalent(monkeypatch) -> None:
+    # ltlf2dfa stops MONA after 30 s and returns False instead of an automaton
+    from ltlf2dfa.ltlf import LTLfFormula
+    monkeypatch.setattr(LTLfFormula, "to_dfa", lambda self, mona_dfa_out=False: False)
+    with pytest.raises(TimeoutError):
+        mona_output("F(p0) & G(p1)")
+    assert not mona_equivalent(("F", ("&", A, ("G", C))), ("F", ("&", ("G", C), A)))

@@ -483,7 +483,7 @@ FLIGHT_FAMILIES = ("flight", "choice", "end_at", "stay")
 """What a flight adds: a start, a route, landing and things to keep away from ("flight"), a
 choice, ending at a place, staying within one."""
 P_FLIGHT = 0.3
-P_CONSTRAINED, P_AVOID_UNTIL, P_AVOID_BEFORE_TASK = 0.35, 0.2, 0.2
+P_CONSTRAINED, P_AVOID_UNTIL, P_AVOID_BEFORE_TASK = 0.5, 0.15, 0.2
 CONSTRAINED_FAMILIES = tuple(f for f in LANG2LTL_FAMILIES if f != "global_avoidance") + (
     "choice", "end_at")
 """The task families an avoid clause is attached to (with P_CONSTRAINED), so that "but",

@@ -61,22 +61,30 @@ def distinguishing_trace(f: ltl.Formula, g: ltl.Formula, tries: int = TRACE_TRIE
 def mona_output(formula_text: str) -> str:
     """MONA's DFA output for a formula in ltlf2dfa syntax. ltlf2dfa writes every formula to one
     fixed file in its package folder, so two processes (the parser node, ltl-eval, the tests)
-    would read each other's automata: an exclusive lock beside that file serialises them."""
+    would read each other's automata: an exclusive lock beside that file serialises them.
+    TimeoutError when MONA gives no answer (ltlf2dfa stops it after 30 s and returns False)."""
     from ltlf2dfa import ltlf2dfa as backend
     from ltlf2dfa.parser.ltlf import LTLfParser
     formula = LTLfParser()(formula_text)
     with open(Path(backend.PACKAGE_DIR) / "automa.mona.lock", "a") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
-        return formula.to_dfa(mona_dfa_out=True)
+        output = formula.to_dfa(mona_dfa_out=True)
+    if not isinstance(output, str):
+        raise TimeoutError(f"MONA gave no automaton for {formula_text[:80]}...")
+    return output
 
 
 @lru_cache(maxsize=4096)
 def mona_equivalent(f: ltl.Formula, g: ltl.Formula) -> bool:
-    """MONA's verdict: whether !(f <-> g) is unsatisfiable on finite traces."""
+    """MONA's verdict: whether !(f <-> g) is unsatisfiable on finite traces; False when MONA
+    gives none in time (not shown equivalent: scored a miss, kept as a distinct reading)."""
     props = sorted(ltl.propositions(f) | ltl.propositions(g))
     atoms = {p: f"p{i}" for i, p in enumerate(props)}
     text = f"!(({to_ltlf2dfa(f, atoms)}) <-> ({to_ltlf2dfa(g, atoms)}))"
-    return "Formula is unsatisfiable" in mona_output(text)
+    try:
+        return "Formula is unsatisfiable" in mona_output(text)
+    except TimeoutError:
+        return False
 
 
 def equivalent(f: ltl.Formula | str, g: ltl.Formula | str) -> bool:
