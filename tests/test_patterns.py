@@ -277,6 +277,7 @@ def test_constrained_traces_for_go_to_x_but_never_over_y() -> None:
 def test_a_formula_mona_gives_no_answer_for_is_not_called_equivalent(monkeypatch) -> None:
     # ltlf2dfa stops MONA after 30 s and returns False instead of an automaton
     from ltlf2dfa.ltlf import LTLfFormula
+    from ltl_parser_node.semantics import mona_output
     monkeypatch.setattr(LTLfFormula, "to_dfa", lambda self, mona_dfa_out=False: False)
     with pytest.raises(TimeoutError):
         mona_output("F(p0) & G(p1)")
