@@ -6,10 +6,13 @@ import json
 
 import pytest
 
-from ltl_parser_node import cli
+from ltl_parser_node import cli, interfaces
 from ltl_parser_node.interfaces import (InstructionError, InstructionService, check_result,
                                         check_text, environment_landmarks, error_result,
-                                        read_instruction, result_from_json, result_to_json)
+                                        distinct_readings, read_instruction, result_from_json,
+                                        result_to_json)
+from ltl_parser_node.model import Candidate
+from ltl_parser_node.semantics import MONA_AVAILABLE
 from ltl_planner_node import ltl
 from osm_map_server.environment import load_environment
 from ros_graph import ROOT
@@ -153,3 +156,13 @@ def test_a_dry_run_is_answered_and_the_planner_takes_no_task_from_it(service) ->
     assert parsed_task(result_to_json(real)) == ("d", real["postfix"])
     with_bad_flag = service.answer('{"id": "e", "text": "go to the Ateneum", "dry_run": "yes"}')
     assert with_bad_flag["error"] == 'instruction JSON "dry_run" must be true or false'
+
+
+@pytest.mark.skipif(not MONA_AVAILABLE, reason="needs MONA (Debian package 'mona')")
+def test_readings_mona_has_no_time_for_count_as_two_meanings(monkeypatch) -> None:
+    # the same task spelled twice: only MONA can tell (no trace tells them apart)
+    spellings = [Candidate("at_x F at_y G ! &", -1.0),
+                 Candidate("at_x F at_y G ! & F at_y G ! &", -1.2)]
+    assert distinct_readings(spellings) == spellings[:1]
+    monkeypatch.setattr(interfaces, "READINGS_BUDGET_S", 0.0)
+    assert distinct_readings(spellings) == spellings

@@ -15,7 +15,7 @@ from ltl_parser_node import grammar
 from ltl_parser_node import patterns as P
 from ltl_parser_node.interfaces import mentioned_landmarks
 from ltl_parser_node.semantics import MONA_AVAILABLE, distinguishing_trace, equivalent, \
-    mona_equivalent
+    mona_equivalent, mona_output
 from ltl_parser_node.text import LandmarkMatcher
 from ltl_planner_node import ltl
 
@@ -170,8 +170,8 @@ print(sum(("Formula is unsatisfiable" in mona_output(text)) != unsat for _ in ra
 
 @pytest.mark.skipif(not MONA_AVAILABLE, reason="needs MONA (Debian package 'mona')")
 def test_processes_asking_mona_at_once_each_get_their_own_answer() -> None:
-    # ltlf2dfa writes every formula to one file in its package: without the lock, two
-    # processes read each other's automata (about a third of the answers wrong).
+    # ltlf2dfa's to_dfa writes every formula to one file in its package: two processes
+    # sharing it read each other's automata (about a third of the answers wrong).
     askers = [subprocess.Popen([sys.executable, "-c", _ASK_MONA, kind], stdout=subprocess.PIPE,
                                text=True) for kind in ("unsat", "sat")]
     wrong = [int(p.communicate(timeout=300)[0]) for p in askers]
@@ -274,11 +274,15 @@ def test_constrained_traces_for_go_to_x_but_never_over_y() -> None:
 
 
 @pytest.mark.skipif(not MONA_AVAILABLE, reason="needs MONA (Debian package 'mona')")
-def test_a_formula_mona_gives_no_answer_for_is_not_called_equivalent(monkeypatch) -> None:
-    # ltlf2dfa stops MONA after 30 s and returns False instead of an automaton
-    from ltlf2dfa.ltlf import LTLfFormula
-    from ltl_parser_node.semantics import mona_output
-    monkeypatch.setattr(LTLfFormula, "to_dfa", lambda self, mona_dfa_out=False: False)
+def test_mona_stopped_at_its_deadline_gives_no_verdict_and_no_equivalence() -> None:
+    nested = "(p0 U (p1 U (p2 U (p3 U (p4 U (p5 U (p6 U (p7 U (p8 U (p9 U (p10 U p11)))))))))))"
     with pytest.raises(TimeoutError):
-        mona_output("F(p0) & G(p1)")
-    assert not mona_equivalent(("F", ("&", A, ("G", C))), ("F", ("&", ("G", C), A)))
+        mona_output(nested, timeout_s=1e-6)
+    same = ("F", ("&", A, ("G", C))), ("F", ("&", ("G", C), A))
+    assert mona_equivalent(*same)
+    assert not mona_equivalent(*same, timeout_s=1e-6)
+    # "go to A, never C" said twice over: only MONA tells these apart from two meanings
+    once = ("&", ("F", A), ("G", ("!", C)))
+    twice = ("&", ("F", once), ("G", ("!", C)))
+    assert equivalent(once, twice)
+    assert not equivalent(once, twice, timeout_s=0.0)

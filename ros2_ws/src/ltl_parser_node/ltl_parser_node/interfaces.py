@@ -12,6 +12,7 @@ from __future__ import annotations
 import inspect
 import itertools
 import re
+import time
 import unicodedata
 from dataclasses import dataclass
 from pathlib import Path
@@ -60,6 +61,9 @@ ALTERNATIVE_KEYS: dict[str, type | tuple[type, ...]] = {"postfix": str, "infix":
 MAX_ALTERNATIVES = 3
 AMBIGUITY_MARGIN = 1.0
 """Nats: a second reading at least e^-1 (37%) as likely as the best makes a parse ambiguous."""
+READING_TIMEOUT_S, READINGS_BUDGET_S = 1.0, 2.0
+"""Seconds MONA may take on one pair of readings, and on all of one parse's pairs together
+(`distinct_readings`): a formula MONA is slow on must not hold up the parser node."""
 
 
 class InstructionError(ValueError):
@@ -87,10 +91,14 @@ def model_dir_for(environment: str, models_dir: Path | None = None) -> Path:
 
 def distinct_readings(candidates: Sequence, limit: int = 1 + MAX_ALTERNATIVES) -> list:
     """The candidates, best first, with each one equivalent to a better one left out; at most
-    ``limit`` (only the first 2 * limit candidates are compared)."""
+    ``limit`` (only the first 2 * limit candidates are compared). MONA gets READING_TIMEOUT_S
+    per pair and is not asked once READINGS_BUDGET_S have passed: a pair not shown equivalent
+    in time counts as two meanings (one alternative too many, never one lost)."""
+    deadline = time.monotonic() + READINGS_BUDGET_S
     kept: list = []
     for c in candidates[:2 * limit]:
-        if not any(equivalent(c.postfix, k.postfix) for k in kept):
+        if not any(equivalent(c.postfix, k.postfix, READING_TIMEOUT_S
+                              if time.monotonic() < deadline else 0.0) for k in kept):
             kept.append(c)
         if len(kept) == limit:
             break

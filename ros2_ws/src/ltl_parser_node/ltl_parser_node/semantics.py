@@ -10,17 +10,19 @@ Without the `mona` binary the trace search's verdict stands (no witness found: e
 """
 from __future__ import annotations
 
-import fcntl
 import random
 import shutil
+import subprocess
+import tempfile
 from functools import lru_cache
-from pathlib import Path
 from typing import Sequence
 
 from ltl_planner_node import ltl
 
 MONA_AVAILABLE = shutil.which("mona") is not None
 TRACE_TRIES = 300
+MONA_TIMEOUT_S = 30.0
+"""How long MONA may take to decide one equivalence by default (ltlf2dfa's own limit)."""
 
 
 def to_ltlf2dfa(f: ltl.Formula, atoms: dict[str, str]) -> str:
@@ -58,41 +60,54 @@ def distinguishing_trace(f: ltl.Formula, g: ltl.Formula, tries: int = TRACE_TRIE
     return None
 
 
-def mona_output(formula_text: str) -> str:
-    """MONA's DFA output for a formula in ltlf2dfa syntax. ltlf2dfa writes every formula to one
-    fixed file in its package folder, so two processes (the parser node, ltl-eval, the tests)
-    would read each other's automata: an exclusive lock beside that file serialises them.
-    TimeoutError when MONA gives no answer (ltlf2dfa stops it after 30 s and returns False)."""
-    from ltlf2dfa import ltlf2dfa as backend
+def mona_output(formula_text: str, timeout_s: float = MONA_TIMEOUT_S) -> str:
+    """MONA's DFA output for a formula in ltlf2dfa syntax. The MONA program goes to a file of
+    its own: ltlf2dfa's `to_dfa` writes every formula to one file in its package folder, where
+    two processes (the parser node, ltl-eval, the tests) would read each other's automata.
+    TimeoutError when MONA gives no answer within `timeout_s` (MONA is stopped), RuntimeError
+    when it fails."""
+    from ltlf2dfa.base import MonaProgram
     from ltlf2dfa.parser.ltlf import LTLfParser
-    formula = LTLfParser()(formula_text)
-    with open(Path(backend.PACKAGE_DIR) / "automa.mona.lock", "a") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        output = formula.to_dfa(mona_dfa_out=True)
-    if not isinstance(output, str):
-        raise TimeoutError(f"MONA gave no automaton for {formula_text[:80]}...")
-    return output
+    program = MonaProgram(LTLfParser()(formula_text)).mona_program()
+    with tempfile.NamedTemporaryFile("w", suffix=".mona") as file:
+        file.write(program)
+        file.flush()
+        try:
+            done = subprocess.run(["mona", "-q", "-u", "-w", file.name], capture_output=True,
+                                  text=True, timeout=timeout_s)
+        except subprocess.TimeoutExpired as exc:
+            raise TimeoutError(f"MONA gave no automaton in {timeout_s:g} s for "
+                               f"{formula_text[:80]}...") from exc
+    if done.returncode != 0:
+        raise RuntimeError(f"MONA failed ({done.returncode}): {done.stdout.strip()[-300:]}")
+    return done.stdout
 
 
 @lru_cache(maxsize=4096)
-def mona_equivalent(f: ltl.Formula, g: ltl.Formula) -> bool:
+def mona_equivalent(f: ltl.Formula, g: ltl.Formula, timeout_s: float = MONA_TIMEOUT_S) -> bool:
     """MONA's verdict: whether !(f <-> g) is unsatisfiable on finite traces; False when MONA
-    gives none in time (not shown equivalent: scored a miss, kept as a distinct reading)."""
+    gives none within `timeout_s` (not shown equivalent: scored a miss, kept as a distinct
+    reading)."""
     props = sorted(ltl.propositions(f) | ltl.propositions(g))
     atoms = {p: f"p{i}" for i, p in enumerate(props)}
     text = f"!(({to_ltlf2dfa(f, atoms)}) <-> ({to_ltlf2dfa(g, atoms)}))"
     try:
-        return "Formula is unsatisfiable" in mona_output(text)
+        return "Formula is unsatisfiable" in mona_output(text, timeout_s)
     except TimeoutError:
         return False
 
 
-def equivalent(f: ltl.Formula | str, g: ltl.Formula | str) -> bool:
-    """Whether two formulas (or their postfix) accept the same finite traces."""
+def equivalent(f: ltl.Formula | str, g: ltl.Formula | str,
+               timeout_s: float = MONA_TIMEOUT_S) -> bool:
+    """Whether two formulas (or their postfix) accept the same finite traces. MONA, asked
+    last, gets `timeout_s`; with 0 it is not asked, and a pair the cheap steps leave open is
+    not shown equivalent (False)."""
     f = ltl.parse_postfix(f) if isinstance(f, str) else f
     g = ltl.parse_postfix(g) if isinstance(g, str) else g
     if ltl.simplify(f) == ltl.simplify(g):
         return True
     if distinguishing_trace(f, g) is not None:
         return False
-    return mona_equivalent(f, g) if MONA_AVAILABLE else True
+    if not MONA_AVAILABLE:
+        return True
+    return timeout_s > 0 and mona_equivalent(f, g, timeout_s)
