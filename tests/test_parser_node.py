@@ -14,6 +14,7 @@ from std_msgs.msg import String
 from ltl_parser_node.interfaces import (INSTRUCTION_TOPIC, RESULT_TOPIC, TASK_TOPIC,
                                         environment_landmarks, result_from_json)
 from ltl_parser_node.model import ModelConfig, SemanticParser, Vocabulary
+from ltl_parser_node.semantics import equivalent
 from ltl_planner_node import ltl
 from osm_map_server.environment import load_environment
 from osm_map_server.ros_node import BURST_DEPTH
@@ -97,7 +98,8 @@ def test_answers_good_and_bad_instructions(spawn, ros_node, model_dir) -> None:
     formula = ltl.parse_postfix(good["postfix"])
     assert good["infix"] == ltl.to_infix(formula)
     assert good["instruction"] == GOOD
-    assert 1 <= len(good["nbest"]) <= 5 and good["nbest"][0]["postfix"] == good["postfix"]
+    assert 1 <= len(good["nbest"]) <= 5 and equivalent(good["nbest"][0]["postfix"],
+                                                       good["postfix"])
     assert all(ltl.parse_postfix(c["postfix"]) for c in good["nbest"])
     assert set(good["landmarks"]) <= names and good["readback"]
     spin_until(ros_node, lambda: client.tasks, 10, "the task of the good instruction")

@@ -158,11 +158,27 @@ def test_a_dry_run_is_answered_and_the_planner_takes_no_task_from_it(service) ->
     assert with_bad_flag["error"] == 'instruction JSON "dry_run" must be true or false'
 
 
+SAID_ONCE, SAID_TWICE = "at_x F at_y G ! &", "at_x F at_y G ! & F at_y G ! &"
+"""The same task spelled twice: only MONA can tell (no trace tells them apart)."""
+
+
 @pytest.mark.skipif(not MONA_AVAILABLE, reason="needs MONA (Debian package 'mona')")
 def test_readings_mona_has_no_time_for_count_as_two_meanings(monkeypatch) -> None:
-    # the same task spelled twice: only MONA can tell (no trace tells them apart)
-    spellings = [Candidate("at_x F at_y G ! &", -1.0),
-                 Candidate("at_x F at_y G ! & F at_y G ! &", -1.2)]
-    assert distinct_readings(spellings) == spellings[:1]
+    spellings = [Candidate(SAID_ONCE, -1.0), Candidate(SAID_TWICE, -1.2)]
+    assert [r.postfix for r in distinct_readings(spellings)] == [SAID_ONCE]
     monkeypatch.setattr(interfaces, "READINGS_BUDGET_S", 0.0)
-    assert distinct_readings(spellings) == spellings
+    assert [r.postfix for r in distinct_readings(spellings)] == [SAID_ONCE, SAID_TWICE]
+
+
+@pytest.mark.skipif(not MONA_AVAILABLE, reason="needs MONA (Debian package 'mona')")
+def test_the_best_reading_is_shown_in_the_shortest_spelling_of_its_meaning() -> None:
+    # the likelier spelling repeats itself; a less likely one says the same in fewer tokens
+    candidates = [Candidate(SAID_TWICE, -1.0), Candidate("at_z F", -1.5),
+                  Candidate(SAID_ONCE, -2.0)]
+    assert distinct_readings(candidates) == [interfaces.Meaning(SAID_ONCE, -1.0),
+                                             interfaces.Meaning("at_z F", -1.5)]
+    names = {"at_x": "X", "at_y": "Y", "at_z": "Z"}
+    result = interfaces.parse_result("r", "go to X, never Y", candidates, names)
+    assert result["postfix"] == SAID_ONCE and result["score"] == -1.0
+    assert result["readback"] == ltl.describe(ltl.parse_postfix(SAID_ONCE), names)
+    assert result["nbest"][0]["postfix"] == SAID_TWICE

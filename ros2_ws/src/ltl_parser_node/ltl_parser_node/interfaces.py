@@ -47,6 +47,8 @@ RESULT_KEYS: dict[str, type | tuple[type, ...]] = {
 """Keys of /ltl/result: a parse has error None; an error result has postfix, infix, score and
 readback None, ambiguous false and empty nbest, landmarks and alternatives.
 
+- ``postfix``, ``infix``, ``readback``, ``landmarks``: the best reading, in the shortest spelling
+  of its meaning among the n-best (`distinct_readings`); ``score`` is the best candidate's;
 - ``nbest``: candidates ({"postfix", "score"}: log-probability), best first, one per spelling
   that `ltl.simplify` tells apart;
 - ``alternatives``: the other readings that differ in meaning from the best and from each other
@@ -89,36 +91,50 @@ def model_dir_for(environment: str, models_dir: Path | None = None) -> Path:
 
 # --------------------------------------------------------------------------- the result JSON
 
-def distinct_readings(candidates: Sequence, limit: int = 1 + MAX_ALTERNATIVES) -> list:
-    """The candidates, best first, with each one equivalent to a better one left out; at most
-    ``limit`` (only the first 2 * limit candidates are compared). MONA gets READING_TIMEOUT_S
-    per pair and is not asked once READINGS_BUDGET_S have passed: a pair not shown equivalent
-    in time counts as two meanings (one alternative too many, never one lost)."""
+@dataclass(frozen=True)
+class Meaning:
+    """One meaning among a parse's candidates: the shortest spelling of it that they hold, and
+    the log-probability of the likeliest candidate that means it."""
+
+    postfix: str
+    score: float
+
+
+def distinct_readings(candidates: Sequence, limit: int = 1 + MAX_ALTERNATIVES) -> list[Meaning]:
+    """The candidates' meanings, best first, at most ``limit``: a candidate equivalent to a
+    better one adds no reading, but its spelling is shown when shorter ("F (a & F (a & F b))"
+    reads back as "F (a & F b)"). Only the first 2 * limit candidates are compared. MONA gets
+    READING_TIMEOUT_S per pair and is not asked once READINGS_BUDGET_S have passed: a pair not
+    shown equivalent in time counts as two meanings (one alternative too many, never one
+    lost)."""
     deadline = time.monotonic() + READINGS_BUDGET_S
-    kept: list = []
+    kept: list[Meaning] = []
     for c in candidates[:2 * limit]:
-        if not any(equivalent(c.postfix, k.postfix, READING_TIMEOUT_S
-                              if time.monotonic() < deadline else 0.0) for k in kept):
-            kept.append(c)
-        if len(kept) == limit:
-            break
+        timeout = READING_TIMEOUT_S if time.monotonic() < deadline else 0.0
+        same = next((i for i, k in enumerate(kept) if equivalent(c.postfix, k.postfix, timeout)),
+                    None)
+        if same is None and len(kept) < limit:
+            kept.append(Meaning(c.postfix, float(c.score)))
+        elif same is not None and len(c.postfix.split()) < len(kept[same].postfix.split()):
+            kept[same] = Meaning(c.postfix, kept[same].score)
     return kept
 
 
 def parse_result(instruction_id: str, instruction: str, candidates: Sequence,
                  names: Mapping[str, str]) -> dict:
-    """The result for a parse: the best candidate's forms, read-back and grounded landmarks,
-    the other readings that mean something else, and whether the best two are too close."""
-    best = ltl.parse_postfix(candidates[0].postfix)
-    grounded = sorted(ltl.propositions(best))
+    """The result for a parse: the best reading's forms (the shortest spelling of the best
+    candidate's meaning), read-back and grounded landmarks, the other readings that mean
+    something else, and whether the best two are too close."""
     readings = distinct_readings(candidates)
+    best = ltl.parse_postfix(readings[0].postfix)
+    grounded = sorted(ltl.propositions(best))
     alternatives = [{"postfix": c.postfix, "infix": ltl.to_infix(ltl.parse_postfix(c.postfix)),
                      "score": float(c.score),
                      "readback": ltl.describe(ltl.parse_postfix(c.postfix), names)}
                     for c in readings[1:]]
     ambiguous = len(readings) > 1 and readings[0].score - readings[1].score < AMBIGUITY_MARGIN
     return {
-        "id": instruction_id, "instruction": instruction, "postfix": candidates[0].postfix,
+        "id": instruction_id, "instruction": instruction, "postfix": readings[0].postfix,
         "infix": ltl.to_infix(best), "score": float(candidates[0].score),
         "nbest": [{"postfix": c.postfix, "score": float(c.score)} for c in candidates],
         "landmarks": [names.get(p, p) for p in grounded],
