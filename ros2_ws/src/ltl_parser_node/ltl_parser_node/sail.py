@@ -56,6 +56,8 @@ from ltl_parser_node.train import METRICS_FILE, TrainConfig, Trainer, fit_and_sa
 from osm_map_server.sail import HEADINGS, RELATIVE_HEADINGS, Pose, SailEnvironment, spoken_names
 
 PLAN_EXPANSIONS = 20_000
+MAX_FORMULAS = 20
+"""The most n-best formulas an `Execution` may read per sentence (the parser's beam)."""
 MAX_ENDS = 8
 """End poses planned per (start pose, formula) for reading a paragraph whole (`Execution`)."""
 HEADING_PROPOSITIONS = frozenset(RELATIVE_HEADINGS.values())
@@ -452,10 +454,6 @@ class Follower:
                 best = sorted(reached.items(), key=lambda kv: -kv[1])[:execution.beam]
                 beam = dict(best)
         return max(beam.items(), key=lambda kv: kv[1])[0]
-
-
-MAX_FORMULAS = 20
-"""The most n-best formulas an `Execution` may read per sentence (the parser's beam)."""
 
 
 def execute(parser: SemanticParser, walker: Walker, start: Pose, text: str,
