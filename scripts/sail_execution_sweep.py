@@ -1,6 +1,7 @@
 """Choose how SAIL sentences and paragraphs are executed (`sail.Execution`) on the folds' DEV
-paragraphs only: each fold's model (MODELS_DIR/sail-<map>) on the 10% of its two training maps'
-paragraphs that training held out for model selection; the test maps are never read.
+paragraphs only: each fold's model (MODELS_DIR/sail-<map>, one parser or an ensemble,
+`sail.load_fold`) on the 10% of its two training maps' paragraphs that training held out for
+model selection; the test maps are never read.
 
     .venv/bin/python scripts/sail_execution_sweep.py ../shared/data/sail models [--json OUT]
 
@@ -17,7 +18,6 @@ from dataclasses import asdict
 from pathlib import Path
 
 from ltl_parser_node import sail
-from ltl_parser_node.evaluate import load_any_parser
 from ltl_parser_node.sail_data import MAP_NAMES
 
 FORMULAS = (1, 3, 5, 20)
@@ -41,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     folds = []
     for name in MAP_NAMES:
-        parser = load_any_parser(sail.fold_model_dir(args.models, name))
+        parser = sail.load_fold(sail.fold_model_dir(args.models, name))
         for env, paragraphs, _ in sail.fold_paragraphs(args.data, name, "dev"):
             folds.append((sail.Follower(parser, sail.Walker(env)), paragraphs))
     n_paragraphs = sum(len(p) for _, p in folds)

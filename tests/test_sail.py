@@ -10,11 +10,12 @@ from types import SimpleNamespace
 
 import networkx as nx
 import pytest
+import torch
 
 from ltl_planner_node import ltl
 from ltl_planner_node.planner import plan
 from ltl_parser_node import evaluate, sail
-from ltl_parser_node.model import SemanticParser
+from ltl_parser_node.model import ModelConfig, SemanticParser, Vocabulary, meaning
 from ltl_parser_node.sail_data import MAP_NAMES, Instruction, load_map_data, read_settrc
 from osm_map_server import cli
 from osm_map_server.environment import MapError, load_environment
@@ -235,6 +236,75 @@ def test_a_sentence_reading_takes_each_end_pose_its_formula_can_stop_at(grid):
     assert all("at_hall_end" in grid.graph.nodes[grid.pose_id(r.poses[-1])]["props"] and
                not any("at_hall_end" in grid.graph.nodes[grid.pose_id(p)]["props"]
                        for p in r.poses[:-1]) for r in several)
+
+
+ITEMS = {"at_object_hatrack": ["hatrack"], "at_object_sofa": ["sofa"], "at_object_lamp": ["lamp"]}
+PAST_THE_SOFA = "walk past the sofa to the hatrack and turn left"
+
+
+def member(seed: int, info: dict | None = None) -> SemanticParser:
+    """An untrained fold member: random weights (far from the initialisation, so members
+    disagree), the vocabulary every member of the fold shares."""
+    torch.manual_seed(seed)
+    vocab = Vocabulary.build([PAST_THE_SOFA, "go to the lamp"], ITEMS)
+    parser = SemanticParser(vocab, ModelConfig(max_tokens=7), info=info)
+    with torch.no_grad():
+        for weight in parser.network.parameters():
+            weight.normal_(0.0, 1.5)
+    parser.network.eval()
+    return parser
+
+
+def teacher_forced(parser: SemanticParser, postfix: str) -> float:
+    inp = parser.encode_input(PAST_THE_SOFA)
+    with torch.no_grad():
+        return float(parser.sequence_log_probs(inp, [parser.token_ids(postfix, inp)])[0])
+
+
+def test_an_ensemble_reads_its_members_n_best_by_their_mean_log_probability():
+    """Member 0's best reading is not the ensemble's: member 1 proposes "at_object_lamp",
+    which member 0 never does; scored by both (teacher-forced), its mean beats every other
+    formula of the union."""
+    members = [member(1), member(11)]
+    own = [[c.postfix for c in m.parse(PAST_THE_SOFA, beam=3)] for m in members]
+    read = sail.Ensemble(members).parse(PAST_THE_SOFA, beam=3)
+    assert read[0].postfix == "at_object_lamp" == own[1][0] and "at_object_lamp" not in own[0]
+    proposed = {c.postfix for m in members
+                for c in m.beam_search(m.encode_input(PAST_THE_SOFA), 3)}
+    mean = {}
+    for postfix in proposed:
+        key = meaning(ltl.parse_postfix(postfix))
+        score = sum(teacher_forced(m, postfix) for m in members) / len(members)
+        mean[key] = max(mean.get(key, -float("inf")), score)
+    assert {meaning(ltl.parse_postfix(c.postfix)): c.score for c in read} == pytest.approx(mean)
+    assert [c.score for c in read] == pytest.approx(sorted(mean.values(), reverse=True))
+    assert sail.Ensemble(members[:1]).parse(PAST_THE_SOFA, beam=3) == \
+        members[0].parse(PAST_THE_SOFA, beam=3)  # one member reads as the parser alone
+
+
+def test_a_fold_folder_holds_its_ensemble_members(tmp_path):
+    """MODEL/sail-<map> is member 0, member-<k>/ inside it the others; a folder without
+    members is a one-parser ensemble; members of another fold or vocabulary are refused."""
+    fold = {"environment": "sail", "test_map": "grid", "train_maps": ["jelly", "l"]}
+    folder = tmp_path / "sail-grid"
+    member(1, fold).save(folder)
+    assert [len(sail.load_fold(folder).members)] == [1]
+    member(11, fold).save(folder / "member-1")
+    loaded = sail.load_fold(folder)
+    assert sail.member_dirs(folder) == [folder, folder / "member-1"]
+    assert loaded.parse(PAST_THE_SOFA, beam=3) == \
+        sail.Ensemble([member(1), member(11)]).parse(PAST_THE_SOFA, beam=3)
+    member(12, {**fold, "test_map": "l", "train_maps": ["grid", "jelly"]}).save(
+        folder / "member-2")
+    with pytest.raises(ValueError, match="members were trained on different maps"):
+        sail.load_fold(folder)
+    shutil.rmtree(folder / "member-2")
+    (folder / "member-x").mkdir()
+    with pytest.raises(ValueError, match="member-<k>, k = 1, 2"):
+        sail.load_fold(folder)
+    other = SemanticParser(Vocabulary.build(["go to the lamp"], ITEMS), ModelConfig(max_tokens=7))
+    with pytest.raises(ValueError, match="member 1 has another vocabulary"):
+        sail.Ensemble([member(1), other])
 
 
 @pytest.mark.parametrize("name", MAP_NAMES)

@@ -13,7 +13,8 @@ sentence gets proposals, small formulas over the propositions its trace shows (`
 a search aid, each must still earn its reward. The training loop is `train.Trainer`'s.
 
 Evaluation (``ltl-eval --sail DIR --model DIR``; each fold's model never saw its test map;
-``--split dev`` scores each fold on its training maps' dev paragraphs instead). A sentence is
+``--split dev`` scores each fold on its training maps' dev paragraphs instead). A fold's model
+may be an `Ensemble` of members trained with different seeds (`MEMBER_PREFIX`). A sentence is
 read as the formulas of its n-best that name no item or numbered position the sentence does not
 name (`unnamed`; an item seen down the hall counts as naming it), each with its plans; how many,
 and how parse score and plan cost combine, is an `Execution`, chosen on the dev paragraphs:
@@ -48,7 +49,8 @@ from tqdm import tqdm
 from ltl_planner_node import ltl
 from ltl_planner_node.planner import PlanningError, plan, plan_ends
 from ltl_parser_node.metrics import edit_distance, landmark_precision_recall
-from ltl_parser_node.model import Candidate, ModelConfig, SemanticParser, Vocabulary
+from ltl_parser_node.model import Candidate, ModelConfig, SemanticParser, Vocabulary, \
+    _one_blas_thread, merge_equivalent
 from ltl_parser_node.sail_data import MAP_NAMES, Instruction, Paragraph, SailData, load_map_data
 from ltl_parser_node.text import words
 from ltl_parser_node.train import METRICS_FILE, TrainConfig, Trainer, fit_and_save, \
@@ -372,6 +374,54 @@ n-best formula, its cheapest plan, a beam of 4 poses, a quarter of a log-probabi
 segment walked."""
 
 
+MEMBER_PREFIX = "member-"
+"""A fold's folder (`fold_model_dir`) holds its first member's files; each further member of
+its ensemble is a folder member-<k> inside it (k = 1, 2, ...; ``ltl-train --seed k``)."""
+
+
+class Ensemble:
+    """Independently trained parsers of one fold (same training maps, same dev split and so the
+    same vocabulary; different initialisation and shuffling seeds) read as one: a sentence's
+    candidates are the union of the members' n-best lists, each scored by the members' mean
+    log-probability of it (teacher-forced: a formula one member missed is still scored by it),
+    then merged by meaning as one parser's n-best is (`model.merge_equivalent`). Members
+    disagree most where the map is new, and the mean keeps a reading only one of them is sure
+    of from winning alone."""
+
+    def __init__(self, members: Sequence[SemanticParser]):
+        if not members:
+            raise ValueError("an ensemble needs at least one member")
+        vocab = members[0].vocab.to_json()
+        for k, member in enumerate(members[1:], 1):
+            if member.vocab.to_json() != vocab:
+                raise ValueError(f"member {k} has another vocabulary than member 0: members "
+                                 "must be trained on the same maps and split")
+        self.members = list(members)
+        self.vocab = members[0].vocab
+        self.info = members[0].info
+
+    def parse(self, text: str, beam: int = 20) -> list[Candidate]:
+        """The n-best formulas, best mean log-probability first (a lone member: its own)."""
+        if len(self.members) == 1:
+            return self.members[0].parse(text, beam)
+        _one_blas_thread()  # as `SemanticParser.parse`
+        for member in self.members:
+            member.network.eval()
+        with torch.inference_mode():
+            inputs = [m.encode_input(text) for m in self.members]
+            proposed = list(dict.fromkeys(c.postfix for m, inp in zip(self.members, inputs)
+                                          for c in m.beam_search(inp, beam)))
+            if not proposed:
+                return []
+            total = sum(m.sequence_log_probs(inp, [m.token_ids(p, inp) for p in proposed])
+                        for m, inp in zip(self.members, inputs))
+        mean = (total / len(self.members)).tolist()
+        return merge_equivalent([Candidate(p, s) for p, s in zip(proposed, mean)])
+
+    def mentions(self, text: str) -> list[str]:
+        return self.members[0].mentions(text)
+
+
 @dataclass(frozen=True)
 class Reading:
     """One way to execute a sentence from a pose: a formula and one of its plans."""
@@ -388,10 +438,10 @@ class Reading:
 
 
 class Follower:
-    """Executes one map's sentences with one parser, remembering each sentence's n-best and
-    each reading (paragraphs and settings repeat them)."""
+    """Executes one map's sentences with one parser (or a fold's `Ensemble`), remembering each
+    sentence's n-best and each reading (paragraphs and settings repeat them)."""
 
-    def __init__(self, parser: SemanticParser, walker: Walker):
+    def __init__(self, parser: SemanticParser | Ensemble, walker: Walker):
         self.parser, self.walker = parser, walker
         self.named = frozenset(p for p, names in parser.vocab.landmarks.items() if names)
         self._candidates: dict[str, tuple[list[Candidate], str | None, str | None]] = {}
@@ -456,7 +506,7 @@ class Follower:
         return max(beam.items(), key=lambda kv: kv[1])[0]
 
 
-def execute(parser: SemanticParser, walker: Walker, start: Pose, text: str,
+def execute(parser: SemanticParser | Ensemble, walker: Walker, start: Pose, text: str,
             execution: Execution = SENTENCE_BY_SENTENCE
             ) -> tuple[str | None, list[Pose] | None, str | None]:
     """(postfix, planned poses, error) of one sentence from `start` (`Follower.sentence`)."""
@@ -509,6 +559,31 @@ def fold_model_dir(model_root: Path, test_map: str) -> Path:
     return Path(model_root) / f"sail-{test_map}"
 
 
+def member_dirs(model_dir: Path) -> list[Path]:
+    """A fold folder's members (`MEMBER_PREFIX`): the folder itself, then member-1, member-2..."""
+    model_dir = Path(model_dir)
+    found = {}
+    for path in model_dir.glob(MEMBER_PREFIX + "*"):
+        number = path.name.removeprefix(MEMBER_PREFIX)
+        if not (path.is_dir() and number.isdigit() and int(number) >= 1):
+            raise ValueError(f"{path}: a further ensemble member is a folder member-<k>, "
+                             "k = 1, 2, ...")
+        found[int(number)] = path
+    return [model_dir] + [found[k] for k in sorted(found)]
+
+
+def load_fold(model_dir: Path) -> Ensemble:
+    """A fold's ensemble (`member_dirs`), each member loaded and checked as a saved parser is
+    (`SemanticParser.load`: JSON and safetensors only); all must be of the same fold."""
+    members = [SemanticParser.load(path) for path in member_dirs(model_dir)]
+    fold = [(m.info.get("test_map"), m.info.get("train_maps")) for m in members]
+    if any(f != fold[0] for f in fold):
+        raise ValueError(f"{model_dir}: its members were trained on different maps: "
+                         + "; ".join(f"{p}: test map {t}, trained on {m}"
+                                     for p, (t, m) in zip(member_dirs(model_dir), fold)))
+    return Ensemble(members)
+
+
 SPLITS = ("test", "dev")
 """What a fold is scored on: its test map, or the dev paragraphs of its training maps (the
 `DEV_FRACTION` that `train_fold` held out for model selection; settings are chosen there)."""
@@ -527,7 +602,7 @@ def fold_paragraphs(data_dir: Path, test_map: str,
     return parts
 
 
-def evaluate_fold(parser: SemanticParser,
+def evaluate_fold(parser: SemanticParser | Ensemble,
                   parts: Sequence[tuple[SailEnvironment, Sequence[Paragraph], int]],
                   single: Execution, multi: Execution) -> dict:
     """One fold's figures: single sentences (executed by `single`), paragraphs (by `multi`),
@@ -564,7 +639,7 @@ def evaluate_sail(data_dir: Path, model_root: Path, split: str = "test",
     """The three folds (each scored by MODEL_ROOT/sail-<map>, which never saw that map) and
     their pooled figures: on the test maps every sentence and paragraph of the corpus counted
     once; on the dev split (`SPLITS`) each fold's held-out paragraphs of its training maps."""
-    from ltl_parser_node.evaluate import EvaluationError, load_any_parser
+    from ltl_parser_node.evaluate import EvaluationError
     folds, rows, multi_right = {}, [], []
     started = time.perf_counter()
     for name in MAP_NAMES:
@@ -574,14 +649,15 @@ def evaluate_sail(data_dir: Path, model_root: Path, split: str = "test",
                                   f"ltl-train --sail {data_dir} --test-map {name} --out "
                                   f"{model_dir})")
         try:
-            parser = load_any_parser(model_dir)
+            parser = load_fold(model_dir)
             parts = fold_paragraphs(data_dir, name, split)
         except (ValueError, RuntimeError, OSError) as exc:
             raise EvaluationError(f"{name} fold: {exc}") from exc
         if name in parser.info.get("train_maps", ()):
             raise EvaluationError(f"{model_dir} was trained on the {name} map: a fold's model "
                                   "must never have seen its test map")
-        folds[name] = evaluate_fold(parser, parts, single, multi)
+        folds[name] = {**evaluate_fold(parser, parts, single, multi),
+                       "members": len(parser.members)}
         rows += folds[name].pop("_rows")
         multi_right += folds[name].pop("_multi")
     pooled = _figures(rows, multi_right, time.perf_counter() - started,
@@ -620,6 +696,8 @@ def format_tables(result: dict) -> str:
                      f"{100 * fold['multi']['goal_accuracy']:>9.2f}")
     for who, (single, multi) in result["paper_table_ii"].items():
         lines.append(f"{who:<30}{_percent(single):>9}{_percent(multi):>9}")
+    lines.append("ensemble members per fold: " + ", ".join(
+        f"{name} {fold['members']}" for name, fold in folds.items()))
     lines.append(f"(single-sentence pose accuracy, heading too: "
                  f"{100 * result['single']['pose_accuracy']:.2f}%; n = "
                  f"{result['single']['n']} sentences, {result['multi']['n']} paragraphs; "
