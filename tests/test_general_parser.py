@@ -5,6 +5,7 @@ measured by bench/family_phrasings.py.)"""
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 import torch
@@ -93,3 +94,23 @@ def test_a_map_model_built_on_the_general_one_starts_from_its_words_and_weights(
     assert tuned.network is not general.network
     with pytest.raises(ValueError, match="general parser"):
         fine_tuned(SemanticParser.load(MODELS_DIR / "boston"), {})
+
+
+def test_pattern_rows_are_written_lifted_and_their_wrong_readings_tabulated(service,
+                                                                            tmp_path) -> None:
+    from ltl_parser_node.pattern_eval import evaluate_patterns, read_rows, tabulate_shapes
+    csv = tmp_path / "rows.csv"  # rows written for this test, in Lang2LTL's columns
+    csv.write_text("pattern_type,props,utterance,ltl_formula\n"
+                   "visit,\"['a', 'b']\",go to a and b in any order,& F a F b\n"
+                   "global_avoidance,\"['a']\",never go to a,G ! a\n"
+                   "visit,\"['a']\",go to a,G ! a\n", encoding="utf-8")
+    result = evaluate_patterns(service, read_rows(csv), keep_rows=True)
+    rows = result["rows"]
+    assert [r["type"] for r in rows] == ["visit", "global_avoidance", "visit"]
+    assert rows[0]["gold"] == "F a & F b" and rows[1]["gold"] == "G !a"
+    for row in rows:  # placeholders only: no landmark name, no text of the instruction
+        assert set(row) == {"type", "gold", "parse", "equivalent"}
+        assert set(re.findall(r"[\w?]+", row["parse"])) <= {"a", "b", "?", *"FGXURWM"}, row
+    assert rows[2]["equivalent"] is False  # its gold says the opposite of its words
+    table = tabulate_shapes(rows)
+    assert "visit: 2 rows" in table and "gold  G !a" in table

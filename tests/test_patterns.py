@@ -15,7 +15,7 @@ from ltl_parser_node import grammar
 from ltl_parser_node import patterns as P
 from ltl_parser_node.interfaces import mentioned_landmarks
 from ltl_parser_node.semantics import MONA_AVAILABLE, distinguishing_trace, equivalent, \
-    mona_equivalent, mona_output
+    mona_equivalent, mona_output, progression_equivalent
 from ltl_parser_node.text import LandmarkMatcher
 from ltl_planner_node import ltl
 
@@ -281,8 +281,94 @@ def test_mona_stopped_at_its_deadline_gives_no_verdict_and_no_equivalence() -> N
     same = ("F", ("&", A, ("G", C))), ("F", ("&", ("G", C), A))
     assert mona_equivalent(*same)
     assert not mona_equivalent(*same, timeout_s=1e-6)
-    # "go to A, never C" said twice over: only MONA tells these apart from two meanings
+    # "go to A, never C" said twice over: no random trace tells these apart, the progressions
+    # show them one meaning without MONA
     once = ("&", ("F", A), ("G", ("!", C)))
     twice = ("&", ("F", once), ("G", ("!", C)))
-    assert equivalent(once, twice)
-    assert not equivalent(once, twice, timeout_s=0.0)
+    assert distinguishing_trace(once, twice) is None
+    assert equivalent(once, twice, timeout_s=0.0) and progression_equivalent(once, twice)
+
+
+def _lang2ltl_style_at_least(a: str, n: int) -> ltl.Formula:
+    """At least n visits spelled with untils, each visit held until left (written for the test
+    from the catalogue's definition): F (a & (a U (!a & (!a U F (a & ...)))))."""
+    out: ltl.Formula = ("F", a)
+    for _ in range(n - 1):
+        out = ("F", ("&", a, ("U", a, ("&", ("!", a), ("U", ("!", a), out)))))
+    return out
+
+
+def test_progression_decides_the_counting_chains_mona_cannot_build() -> None:
+    for n in range(1, P.MAX_COUNT + 1):
+        spelled = ("!", _lang2ltl_style_at_least(A, n + 1))
+        assert progression_equivalent(P.at_most(A, n), spelled) is True, n
+        assert equivalent(P.at_most(A, n), spelled), n
+        assert progression_equivalent(P.at_most(A, n), ("!", _lang2ltl_style_at_least(A, n))) \
+            is False, n
+        assert progression_equivalent(P.exactly(A, n), P.at_least(A, n)) is False, n
+
+
+def test_a_flight_has_a_first_state_so_a_patrol_equals_eventually_patrolling() -> None:
+    patrol = P.patrolling([A, B])
+    assert equivalent(patrol, ("F", patrol))
+    assert not equivalent(patrol, P.visit([A, B]))
+    if MONA_AVAILABLE:  # MONA also reads the empty word, on which only the patrol holds
+        assert mona_equivalent(patrol, ("F", patrol))
+
+
+@pytest.mark.skipif(not MONA_AVAILABLE, reason="needs MONA (Debian package 'mona')")
+def test_progression_and_mona_agree_on_the_families() -> None:
+    formulas = [P.visit([A, B]), P.sequenced_visit([A, B]), P.ordered_visit([A, B]),
+                P.strictly_ordered_visit([A, B]), P.past_avoidance(B, A), P.wait(A, B),
+                P.delayed_reaction(A, B), P.future_avoidance(A, B), P.bound_delay(A, B),
+                P.at_most(A, 2), P.exactly(A, 1), ("F", ("&", A, ("F", ("&", B, ("G", A))))),
+                ("!", _lang2ltl_style_at_least(A, 3)), ("U", ("!", B), ("&", A, ("F", B)))]
+    for i, f in enumerate(formulas):
+        for g in formulas[i:]:
+            assert progression_equivalent(f, g) == mona_equivalent(f, g), (f, g)
+
+
+def test_count_traces_tell_each_count_from_its_neighbours_and_the_off_by_one_start() -> None:
+    # "at most twice" read as "never three visits after being away": a flight that starts at
+    # A and comes back three times breaks the first and not the second
+    off_by_one = ("G", ("!", ("&", ("!", A), P.at_least(A, 2))))
+    for seed in range(3):
+        found = P.traces(random.Random(seed), P.at_most(A, 1))
+        assert any(P.holds(off_by_one, t) for t in found.negative), seed
+        for n in range(1, P.MAX_COUNT + 1):
+            for build in (P.at_most, P.at_least, P.exactly):
+                found = P.traces(random.Random(seed), build(A, n))
+                for rival in {build(A, n - 1) if n > 1 else None, build(A, n + 1)} - {None}:
+                    told = not all(P.holds(rival, t) for t in found.positive) \
+                        or any(P.holds(rival, t) for t in found.negative)
+                    assert told, (build.__name__, n, seed)
+
+
+@pytest.mark.parametrize("family, k, count, said", [
+    ("upper_restricted_avoidance", 1, 2, (" or fewer", "not more than", " or less")),
+    ("lower_restricted_avoidance", 1, 3, ("at a minimum", " or more often", "not fewer than")),
+    ("exact_restricted_avoidance", 1, 4, ("neither more nor fewer", " only four times",
+                                          " only 4 times", "and then never again")),
+    ("ordered_visit", 4, 0, ("ahead of its turn", "its predecessor", "only after the one")),
+    ("ordered_visit", 2, 0, ("no sooner than after", "has to wait until")),
+    ("strictly_ordered_visit", 5, 0, ("once you leave a place", "never revisiting a place")),
+    ("strictly_ordered_visit", 2, 0, ("once you leave", "just one visit to")),
+    ("patrolling", 5, 0, ("over and over again", "endless rounds", "keep returning to")),
+])
+def test_the_grammar_says_counts_orders_and_patrols_in_these_words(family, k, count, said) -> None:
+    # phrasings written for this test: each is said by some rendering of the family
+    names = ["Alpha Hall", "Beta Park", "Gamma Pier", "Delta Dock", "Epsilon Inn"][:k]
+    intent = grammar.PatternIntent(family, tuple(names), count)
+    texts = {grammar.render(intent, names, random.Random(i)) for i in range(3000)}
+    for words in said:
+        assert any(words in t for t in texts), (family, words)
+
+
+def test_focus_families_are_half_of_the_instructions() -> None:
+    maps = [ann.random_map(random.Random(i), i) for i in range(2)]
+    focus = ("ordered_visit", "exact_restricted_avoidance")
+    examples = ann.PatternAnnotator(maps, seed=5, focus=focus).examples(200)
+    share = sum(e.family in focus for e in examples) / len(examples)
+    assert 0.45 < share < 0.75, share
+    with pytest.raises(ValueError, match="unknown pattern families"):
+        ann.PatternAnnotator(maps, seed=5, focus=("ordered", ))

@@ -483,6 +483,8 @@ FLIGHT_FAMILIES = ("flight", "choice", "end_at", "stay")
 """What a flight adds: a start, a route, landing and things to keep away from ("flight"), a
 choice, ending at a place, staying within one."""
 P_FLIGHT = 0.3
+P_FOCUS = 0.5
+"""With focus families given, the share of instructions drawn from them alone."""
 P_CONSTRAINED, P_AVOID_UNTIL, P_AVOID_BEFORE_TASK = 0.5, 0.15, 0.2
 CONSTRAINED_FAMILIES = tuple(f for f in LANG2LTL_FAMILIES if f != "global_avoidance") + (
     "choice", "end_at")
@@ -531,10 +533,15 @@ def _route_formula(props: Sequence[str], land: bool) -> ltl.Formula:
 class PatternAnnotator:
     """Writes synthetic instructions of every mission pattern over many maps' landmarks."""
 
-    def __init__(self, maps: Sequence[LandmarkMap], seed: int):
+    def __init__(self, maps: Sequence[LandmarkMap], seed: int, focus: Sequence[str] = ()):
         if not maps:
             raise ValueError("the pattern annotator needs at least one map")
+        unknown = sorted(set(focus) - set(patterns.FAMILIES))
+        if unknown:
+            raise ValueError(f"unknown pattern families {unknown} (choose from "
+                             f"{sorted(patterns.FAMILIES)})")
         self.maps = list(maps)
+        self.focus = tuple(focus)
         self.rng = random.Random(f"patterns:{seed}")
 
     def examples(self, n: int) -> list[PatternExample]:
@@ -548,8 +555,11 @@ class PatternAnnotator:
     def example(self) -> PatternExample | None:
         rng = self.rng
         lmap = rng.choice(self.maps)
-        family = (rng.choice(FLIGHT_FAMILIES) if rng.random() < P_FLIGHT
-                  else rng.choice(LANG2LTL_FAMILIES))
+        if self.focus and rng.random() < P_FOCUS:
+            family = rng.choice(self.focus)
+        else:
+            family = (rng.choice(FLIGHT_FAMILIES) if rng.random() < P_FLIGHT
+                      else rng.choice(LANG2LTL_FAMILIES))
         if family == "flight":
             text, formula = self._flight(lmap)
             found = patterns.traces(rng, formula)
@@ -678,12 +688,20 @@ def main(argv: Sequence[str] | None = None) -> int:
                              "general parser's synthetic data), to OUT/patterns.jsonl")
     parser.add_argument("--random-maps", type=int, default=40,
                         help="with --patterns: made-up maps besides Helsinki and PRC")
+    parser.add_argument("--focus", default="", metavar="FAMILIES",
+                        help="with --patterns: comma-separated families that half of the "
+                             "instructions are drawn from (the other half from all)")
     args = parser.parse_args(argv)
     if args.patterns is not None:
         if args.patterns < 1:
             parser.error("--patterns must be at least 1")
         maps = pattern_maps(args.random_maps, seed=args.seed)
-        examples = PatternAnnotator(maps, args.seed).examples(args.patterns)
+        try:
+            annotator = PatternAnnotator(maps, args.seed,
+                                         [f for f in args.focus.split(",") if f])
+        except ValueError as exc:
+            parser.error(str(exc))
+        examples = annotator.examples(args.patterns)
         write_patterns(maps, examples, args.out)
         print(f"ltl-annotate: {len(examples)} pattern instructions over {len(maps)} maps -> "
               f"{args.out / PATTERNS_FILE}")

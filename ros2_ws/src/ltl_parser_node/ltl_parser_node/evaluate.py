@@ -4,7 +4,7 @@
              [--split {all,train,dev}] [--fallback] [--rows]
     ltl-eval --all DATA_DIR (--model MODELS_DIR | --baseline) [--json OUT] [--split ...]
     ltl-eval --all DATA_DIR --model LOO_DIR --leave-one-out [--compare MODELS_DIR] --split dev
-    ltl-eval --patterns CSV --env ENV [--model DIR] [--json OUT]
+    ltl-eval --patterns CSV --env ENV [--model DIR] [--json OUT [--rows]]
     ltl-eval --sail SAIL_DIR --model MODELS_DIR [--json OUT] [--split dev]
              (Tables II and III on the test maps, or on the folds' dev paragraphs: ``sail``)
 
@@ -405,23 +405,28 @@ def format_leave_one_out(held_out: dict[str, dict], own: dict[str, dict]) -> str
     return "\n".join(lines)
 
 
-def run_patterns(csv_path: Path, environment: str, model: Path | None) -> dict:
+def run_patterns(csv_path: Path, environment: str, model: Path | None,
+                 rows: bool = False) -> dict:
     """``ltl-eval --patterns``: the environment's parser (models/<env> else models/general)
-    on the CSV's lifted phrasings, scored by LTLf equivalence."""
+    on the CSV's lifted phrasings, scored by LTLf equivalence; with rows, each row lifted in
+    the payload and the commonest wrong readings per type printed."""
     from osm_map_server.environment import load_environment
     from ltl_parser_node.interfaces import InstructionService, model_dir_for
-    from ltl_parser_node.pattern_eval import evaluate_patterns, format_patterns, read_rows
+    from ltl_parser_node.pattern_eval import (evaluate_patterns, format_patterns, read_rows,
+                                              tabulate_shapes)
     try:
         env = load_environment(environment)
-        rows = read_rows(csv_path)
+        pattern_rows = read_rows(csv_path)
     except (MapError, ValueError) as exc:
         raise EvaluationError(str(exc)) from exc
     model_dir = model if model is not None else model_dir_for(env.name)
     service = InstructionService.load(model_dir, env)
     if service.load_error:
         raise EvaluationError(service.load_error)
-    result = evaluate_patterns(service, rows)
+    result = evaluate_patterns(service, pattern_rows, keep_rows=rows)
     print(format_patterns(result, f"{model_dir} on {env.name}"))
+    if rows:
+        print(tabulate_shapes(result["rows"]))
     return {"csv": str(csv_path), "environment": env.name, "model": str(model_dir), **result}
 
 
@@ -434,7 +439,7 @@ def _run(args: argparse.Namespace) -> dict:
         print(format_tables(payload))
         return payload
     if args.patterns is not None:
-        return run_patterns(args.patterns, args.env or "helsinki", args.model)
+        return run_patterns(args.patterns, args.env or "helsinki", args.model, args.rows)
     model = None if args.baseline else LAST_MENTION if args.last_mention else args.model
     if args.all is None:
         payload = evaluate_files(args.landmarks, args.tsv, model, split=args.split,
@@ -495,7 +500,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--fallback", action="store_true",
                     help="when the best candidate cannot be planned, plan the next one")
     ap.add_argument("--rows", action="store_true",
-                    help="put every row's prediction and error into the --json output")
+                    help="put every row's prediction and error into the --json output (with "
+                         "--patterns: each row's type, gold and top parse, lifted, and the "
+                         "commonest wrong readings per type printed)")
     args = ap.parse_args(argv)
     if args.sail is not None and (args.model is None or args.all or args.landmarks or args.tsv
                                   or args.patterns or args.split == "train"):

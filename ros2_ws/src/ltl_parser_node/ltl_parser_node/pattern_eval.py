@@ -1,6 +1,6 @@
 """``ltl-eval --patterns``: lifted pattern phrasings, grounded on a map, scored by meaning.
 
-    ltl-eval --patterns CSV --env ENV [--model DIR] [--json OUT]
+    ltl-eval --patterns CSV --env ENV [--model DIR] [--json OUT [--rows]]
 
 The CSV has Lang2LTL's columns ``pattern_type, props, utterance, ltl_formula``: an instruction
 whose landmarks are placeholders (``a``, ``b``, ...), with its formula in prefix notation over
@@ -10,7 +10,10 @@ instruction by name; the instruction is answered as the parser node answers it; 
 parse counts as right when it is LTLf-equivalent to the reference formula over the same
 landmarks (`semantics.equivalent`: MONA through ltlf2dfa). Figures are per pattern type and
 overall; no row's text is printed or written. The reference formulas are only compared with,
-never trained on.
+never trained on. With ``--rows`` the JSON also holds, per row, its pattern type, the reference
+formula and the top parse, both *lifted* (the landmarks back to the row's placeholders, a
+landmark the row did not name as ``?``): the error analysis reads what was parsed instead, by
+meaning, never by the instruction's words (`tabulate_shapes`).
 """
 from __future__ import annotations
 
@@ -19,6 +22,7 @@ import csv
 import random
 import re
 import time
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
@@ -61,7 +65,15 @@ def read_rows(path: Path) -> list[PatternRow]:
     return rows
 
 
-def ground_row(row: PatternRow, names: dict[str, str], number: int) -> tuple[str, ltl.Formula]:
+@dataclass(frozen=True)
+class GroundedRow:
+    text: str
+    gold: ltl.Formula
+    placeholder_of: dict[str, str]
+    """{proposition: placeholder} of the landmarks drawn for the row."""
+
+
+def ground_row(row: PatternRow, names: dict[str, str], number: int) -> GroundedRow:
     """The instruction with landmark names for its placeholders, and the reference formula
     over their propositions. ``names``: {proposition: name} of the map."""
     rng = random.Random(number)
@@ -69,31 +81,55 @@ def ground_row(row: PatternRow, names: dict[str, str], number: int) -> tuple[str
     text = row.utterance
     for placeholder, prop in zip(row.placeholders, chosen):
         text = re.sub(rf"\b{re.escape(placeholder)}\b", names[prop], text)
-    return text, ltl.parse_prefix(row.formula, dict(zip(row.placeholders, chosen)))
+    return GroundedRow(text, ltl.parse_prefix(row.formula, dict(zip(row.placeholders, chosen))),
+                       dict(zip(chosen, row.placeholders)))
 
 
-def evaluate_patterns(service: InstructionService, rows: Sequence[PatternRow]) -> dict:
-    """Per pattern type and overall: rows, LTLf-equivalent top parses, errors."""
+UNNAMED = "?"
+"""A lifted parse's landmark that the row did not name."""
+
+
+def lift(postfix: str, placeholder_of: dict[str, str]) -> str:
+    """A grounded postfix formula in infix over the row's placeholders."""
+    lifted = {prop: ltl.proposition(p) for prop, p in placeholder_of.items()}
+    tokens = [lifted.get(t, "at_unnamed") if ltl.is_proposition(t) else t
+              for t in ltl.tokenize(postfix)]
+    infix = ltl.to_infix(ltl.parse_postfix(tokens))
+    return re.sub(r"\bat_(\w+)", lambda m: UNNAMED if m[1] == "unnamed" else m[1], infix)
+
+
+def evaluate_patterns(service: InstructionService, rows: Sequence[PatternRow],
+                      keep_rows: bool = False) -> dict:
+    """Per pattern type and overall: rows, LTLf-equivalent top parses, errors; with keep_rows
+    also each row lifted (type, gold, parse, equivalent), no text."""
     started = time.perf_counter()
     names = service.names
     if len(names) < max((len(r.placeholders) for r in rows), default=0):
         raise ValueError(f"the map has {len(names)} landmarks, fewer than a row needs")
     by_type: dict[str, dict[str, int]] = {}
+    lifted: list[dict] = []
     for number, row in enumerate(rows):
-        text, gold = ground_row(row, names, number)
-        result = service.answer(text)
+        grounded = ground_row(row, names, number)
+        result = service.answer(grounded.text)
         counts = by_type.setdefault(row.pattern_type, {"n": 0, "equivalent": 0, "errors": 0})
         counts["n"] += 1
-        if result["error"] is not None:
-            counts["errors"] += 1
-        elif equivalent(result["postfix"], gold):
-            counts["equivalent"] += 1
+        right = result["error"] is None and equivalent(result["postfix"], grounded.gold)
+        counts["errors"] += result["error"] is not None
+        counts["equivalent"] += right
+        if keep_rows:
+            lifted.append({
+                "type": row.pattern_type,
+                "gold": lift(ltl.to_postfix(grounded.gold), grounded.placeholder_of),
+                "parse": None if result["error"] is not None
+                else lift(result["postfix"], grounded.placeholder_of),
+                "equivalent": right})
     types = {t: {**c, "accuracy": c["equivalent"] / c["n"]} for t, c in sorted(by_type.items())}
     n = sum(c["n"] for c in types.values())
     right = sum(c["equivalent"] for c in types.values())
     return {"n": n, "equivalent": right, "accuracy": right / n if n else 0.0,
             "lowest_type": min(types, key=lambda t: types[t]["accuracy"]) if types else None,
-            "types": types, "seconds": round(time.perf_counter() - started, 1)}
+            "types": types, "seconds": round(time.perf_counter() - started, 1),
+            **({"rows": lifted} if keep_rows else {})}
 
 
 def format_patterns(result: dict, label: str) -> str:
@@ -102,4 +138,21 @@ def format_patterns(result: dict, label: str) -> str:
         lines.append(f"{name:<30}{t['n']:>6}{100 * t['accuracy']:>9.1f}{t['errors']:>8}")
     lines.append(f"{'all':<30}{result['n']:>6}{100 * result['accuracy']:>9.1f}"
                  f"{sum(t['errors'] for t in result['types'].values()):>8}")
+    return "\n".join(lines)
+
+
+def tabulate_shapes(lifted_rows: Sequence[dict], types: Sequence[str] | None = None,
+                    top: int = 6) -> str:
+    """Per pattern type (those given, else all): its most common (gold, parse) pairs among the
+    rows read wrong, with counts: what the parser reads instead, by meaning."""
+    by_type: dict[str, list[dict]] = {}
+    for row in lifted_rows:
+        by_type.setdefault(row["type"], []).append(row)
+    lines = []
+    for name in types or sorted(by_type):
+        group = by_type.get(name, [])
+        wrong = Counter((r["gold"], r["parse"] or "(error)") for r in group if not r["equivalent"])
+        lines.append(f"{name}: {len(group)} rows, {len(group) - sum(wrong.values())} right")
+        for (gold, parse), count in wrong.most_common(top):
+            lines.append(f"  {count:>3}  gold  {gold}\n       parse {parse}")
     return "\n".join(lines)

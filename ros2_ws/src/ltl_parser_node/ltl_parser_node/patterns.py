@@ -464,7 +464,27 @@ def traces(rng: random.Random, f: Formula, n_positive: int = 8, n_negative: int 
     extra_pos, extra_neg = contrast_traces(f, pos, neg,
                                            lambda g: find(ltl.conj(f, ltl.neg(g))),
                                            lambda g: find(ltl.conj(g, ltl.neg(f))))
+    counted = visit_counts(props[0]) if len(props) == 1 else []
+    extra_pos += [t for t in counted if ltl.accepts(f, t) and t not in pos]
+    extra_neg += [t for t in counted if not ltl.accepts(f, t) and t not in neg]
     return Traces(tuple(pos + extra_pos), tuple(neg + extra_neg))
+
+
+def visit_counts(p: str) -> list[Trace]:
+    """Flights that visit p 0 to MAX_COUNT + 1 separate times, starting there or elsewhere and
+    ending there or elsewhere. A one-landmark task (a count) is labelled on each: they tell
+    "at most / at least / exactly n times" from their neighbours n - 1 and n + 1, and from a
+    reading that is off by one only when the flight starts at p (`G !(!a & F (a & ...))`, which
+    lets a flight starting at a come back once more than "at most" allows)."""
+    at, away = frozenset((p,)), frozenset((OTHER,))
+    out: list[Trace] = [(away,)]
+    for k in range(1, MAX_COUNT + 2):
+        for starts_there in (False, True):
+            visits = [at, away] * k
+            for ends_there in (False, True):
+                t = ([] if starts_there else [away]) + (visits[:-1] if ends_there else visits)
+                out.append(tuple(t))
+    return out
 
 
 def constrained_traces(rng: random.Random, task: Formula, constraint: Formula,

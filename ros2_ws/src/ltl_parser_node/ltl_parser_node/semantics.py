@@ -4,12 +4,17 @@ Used to score parses against reference formulas (`ltl-eval --patterns`) and to t
 the parser's two best readings of an instruction differ in meaning (/ltl/result "ambiguous").
 Two cheap steps come first: formulas that `ltl.simplify` makes equal are equivalent, and a
 random trace that one accepts and the other rejects (checked with `ltl.accepts`, itself checked
-against MONA in the tests) proves they are not. Only what survives both goes to MONA, which
-decides: f and g are equivalent exactly when !(f <-> g) is unsatisfiable on finite traces.
+against MONA in the tests) proves they are not. Then the two are progressed side by side over
+every letter (`progression_equivalent`, the product of their progression automata, explored up
+to MAX_PROGRESSIONS steps): it decides most pairs, the counting chains ("at most five times")
+on which MONA aborts among them. Only what is left goes to MONA, which decides: f and g are
+equivalent exactly when !(f <-> g) is unsatisfiable on non-empty finite traces (every flight
+has a first state; `ltl.accepts` takes no empty trace).
 Without the `mona` binary the trace search's verdict stands (no witness found: equivalent).
 """
 from __future__ import annotations
 
+import itertools
 import random
 import shutil
 import subprocess
@@ -21,6 +26,9 @@ from ltl_planner_node import ltl
 
 MONA_AVAILABLE = shutil.which("mona") is not None
 TRACE_TRIES = 300
+MAX_PROGRESSIONS = 20000
+"""How many progression steps `progression_equivalent` takes before giving up (about a
+second at worst, on a shared core): pairs reached times letters."""
 MONA_TIMEOUT_S = 30.0
 """How long MONA may take to decide one equivalence by default (ltlf2dfa's own limit)."""
 
@@ -60,6 +68,32 @@ def distinguishing_trace(f: ltl.Formula, g: ltl.Formula, tries: int = TRACE_TRIE
     return None
 
 
+def progression_equivalent(f: ltl.Formula, g: ltl.Formula,
+                           max_steps: int = MAX_PROGRESSIONS) -> bool | None:
+    """Whether f and g accept the same finite traces, decided by progressing both over every
+    letter (each set of their propositions) from every pair of progressions reached: they
+    differ exactly when some reached pair disagrees on a trace ending with some letter
+    (`ltl.holds_at_end`). None when max_steps steps leave it undecided."""
+    props = sorted(ltl.propositions(f) | ltl.propositions(g))
+    letters = [frozenset(c) for k in range(len(props) + 1)
+               for c in itertools.combinations(props, k)]
+    start = (ltl.simplify(f), ltl.simplify(g))
+    seen, frontier = {start}, [start]
+    while frontier:
+        if len(seen) * len(letters) > max_steps:
+            return None
+        a, b = frontier.pop()
+        for letter in letters:
+            if ltl.holds_at_end(a, letter) != ltl.holds_at_end(b, letter):
+                return False
+            pair = (ltl.progress(a, letter), ltl.progress(b, letter))
+            if pair[0] == pair[1] or pair in seen:
+                continue
+            seen.add(pair)
+            frontier.append(pair)
+    return True
+
+
 def mona_output(formula_text: str, timeout_s: float = MONA_TIMEOUT_S) -> str:
     """MONA's DFA output for a formula in ltlf2dfa syntax. The MONA program goes to a file of
     its own: ltlf2dfa's `to_dfa` writes every formula to one file in its package folder, where
@@ -85,15 +119,18 @@ def mona_output(formula_text: str, timeout_s: float = MONA_TIMEOUT_S) -> str:
 
 @lru_cache(maxsize=4096)
 def mona_equivalent(f: ltl.Formula, g: ltl.Formula, timeout_s: float = MONA_TIMEOUT_S) -> bool:
-    """MONA's verdict: whether !(f <-> g) is unsatisfiable on finite traces; False when MONA
-    gives none within `timeout_s` (not shown equivalent: scored a miss, kept as a distinct
-    reading)."""
+    """MONA's verdict: whether !(f <-> g) is unsatisfiable on non-empty finite traces (MONA's
+    automata also read the empty word, on which G x holds and F x does not: asked without
+    F(true), it calls G F a and F (G F a) different, though no flight tells them apart).
+    False when MONA gives none within `timeout_s` (not shown equivalent: scored a miss, kept
+    as a distinct reading), and so when MONA aborts (signal 6, on automata too big for its
+    tables: the six-visit chains of "at most five times")."""
     props = sorted(ltl.propositions(f) | ltl.propositions(g))
     atoms = {p: f"p{i}" for i, p in enumerate(props)}
-    text = f"!(({to_ltlf2dfa(f, atoms)}) <-> ({to_ltlf2dfa(g, atoms)}))"
+    text = f"F(true) & !(({to_ltlf2dfa(f, atoms)}) <-> ({to_ltlf2dfa(g, atoms)}))"
     try:
         return "Formula is unsatisfiable" in mona_output(text, timeout_s)
-    except TimeoutError:
+    except (TimeoutError, RuntimeError):
         return False
 
 
@@ -108,6 +145,9 @@ def equivalent(f: ltl.Formula | str, g: ltl.Formula | str,
         return True
     if distinguishing_trace(f, g) is not None:
         return False
+    decided = progression_equivalent(f, g)
+    if decided is not None:
+        return decided
     if not MONA_AVAILABLE:
         return True
     return timeout_s > 0 and mona_equivalent(f, g, timeout_s)
