@@ -110,7 +110,8 @@ def test_pattern_rows_are_written_lifted_and_their_wrong_readings_tabulated(serv
     assert rows[0]["gold"] == "F a & F b" and rows[1]["gold"] == "G !a"
     for row in rows:  # placeholders only: no landmark name, no text of the instruction
         assert set(row) == {"type", "gold", "parse", "equivalent"}
-        assert set(re.findall(r"[\w?]+", row["parse"])) <= {"a", "b", "?", *"FGXURWM"}, row
+        assert set(re.findall(r"[\w?]+", row["parse"] or "")) <= {"a", "b", "?", *"FGXURWM"}, row
+    assert any(row["parse"] for row in rows)
     assert rows[2]["equivalent"] is False  # its gold says the opposite of its words
     table = tabulate_shapes(rows)
     assert "visit: 2 rows" in table and "gold  G !a" in table

@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from ltl_parser_node import cli, interfaces
+from ltl_parser_node import cli, interfaces, semantics
 from ltl_parser_node.interfaces import (InstructionError, InstructionService, check_result,
                                         check_text, environment_landmarks, error_result,
                                         distinct_readings, read_instruction, result_from_json,
@@ -159,7 +159,7 @@ def test_a_dry_run_is_answered_and_the_planner_takes_no_task_from_it(service) ->
 
 
 SAID_ONCE, SAID_TWICE = "at_x F at_y G ! &", "at_x F at_y G ! & F at_y G ! &"
-"""The same task spelled twice: only MONA can tell (no trace tells them apart)."""
+"""The same task spelled twice: no trace tells them apart, the progressions or MONA must."""
 
 
 @pytest.mark.skipif(not MONA_AVAILABLE, reason="needs MONA (Debian package 'mona')")
@@ -167,6 +167,8 @@ def test_readings_mona_has_no_time_for_count_as_two_meanings(monkeypatch) -> Non
     spellings = [Candidate(SAID_ONCE, -1.0), Candidate(SAID_TWICE, -1.2)]
     assert [r.postfix for r in distinct_readings(spellings)] == [SAID_ONCE]
     monkeypatch.setattr(interfaces, "READINGS_BUDGET_S", 0.0)
+    assert [r.postfix for r in distinct_readings(spellings)] == [SAID_ONCE]  # no MONA needed
+    monkeypatch.setattr(semantics, "progression_equivalent", lambda f, g: None)  # undecided
     assert [r.postfix for r in distinct_readings(spellings)] == [SAID_ONCE, SAID_TWICE]
 
 
