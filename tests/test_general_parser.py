@@ -47,6 +47,9 @@ def test_an_unknown_landmark_is_named_with_the_closest_ones(service) -> None:
     assert "unknown landmark 'Kiasma'" in result["error"] and "closest:" in result["error"]
     lost = service.answer("fly to the Porthanija library")  # a typo still grounds
     assert lost["error"] is None and "at_porthania" in lost["postfix"]
+    cased = service.answer("Go to The Ateneum, then fly to The Kiasma")  # an article, capitalised
+    assert "unknown landmark 'Kiasma'" in cased["error"], cased
+    assert service.answer("Go to The Ateneum")["error"] is None
     none = service.answer("go to the water tower")
     assert none["error"].startswith("no known landmark mentioned (closest:")
 

@@ -316,11 +316,14 @@ _PLACE_CUES = frozenset("""to at visit reach avoid over via through from past ne
 between and or then leave enter into onto by around""".split())
 _SENTENCE_WORDS = frozenset("""i please then go fly drone robot okay ok now first next finally
 after before and or never do dont avoid visit""".split())
+_ARTICLES = frozenset({"the", "a", "an"})
+"""Never the start of a name, capitalised or not: "go to The Lantern Carriers" names the
+Lantern Carriers."""
 
 
 def unknown_places(text: str, matcher: LandmarkMatcher) -> list[str]:
     """Capitalised names the instruction sends the drone to (after "to", "visit", "avoid",
-    "via", ... and an optional "the") that are no known landmark: "go to Kiasma" on a map
+    "via", ... and an optional article) that are no known landmark: "go to Kiasma" on a map
     without it. Lower-case words are never taken for names (they may be plain words)."""
     cased = cased_words(text)
     lower = [w.lower() for w in cased]
@@ -329,9 +332,9 @@ def unknown_places(text: str, matcher: LandmarkMatcher) -> list[str]:
         taken[m.start:m.end] = [True] * (m.end - m.start)
     found, i = [], 1
     while i < len(cased):
-        before = lower[i - 1] if lower[i - 1] != "the" or i < 2 else lower[i - 2]
+        before = lower[i - 1] if lower[i - 1] not in _ARTICLES or i < 2 else lower[i - 2]
         if not taken[i] and cased[i][0].isupper() and before in _PLACE_CUES \
-                and lower[i] not in _SENTENCE_WORDS:
+                and lower[i] not in _SENTENCE_WORDS | _ARTICLES:
             j = i
             while j < len(cased) and not taken[j] and cased[j][0].isupper():
                 j += 1
