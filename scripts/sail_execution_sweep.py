@@ -1,6 +1,6 @@
 """Choose how SAIL sentences and paragraphs are executed (`sail.Execution`) on the folds' DEV
 paragraphs only: each fold's model (MODELS_DIR/sail-<map>, one parser or an ensemble,
-`sail.load_fold`) on the 10% of its two training maps' paragraphs that training held out for
+`model.Ensemble.load`) on the 10% of its two training maps' paragraphs that training held out for
 model selection; the test maps are never read.
 
     .venv/bin/python scripts/sail_execution_sweep.py ../shared/data/sail models [--json OUT]
@@ -18,6 +18,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 from ltl_parser_node import sail
+from ltl_parser_node.model import Ensemble
 from ltl_parser_node.sail_data import MAP_NAMES
 
 FORMULAS = (1, 3, 5, 20)
@@ -41,7 +42,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     folds = []
     for name in MAP_NAMES:
-        parser = sail.load_fold(sail.fold_model_dir(args.models, name))
+        parser = Ensemble.load(sail.fold_model_dir(args.models, name))
         for env, paragraphs, _ in sail.fold_paragraphs(args.data, name, "dev"):
             folds.append((sail.Follower(parser, sail.Walker(env)), paragraphs))
     n_paragraphs = sum(len(p) for _, p in folds)

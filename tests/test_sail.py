@@ -15,7 +15,8 @@ import torch
 from ltl_planner_node import ltl
 from ltl_planner_node.planner import plan
 from ltl_parser_node import evaluate, sail
-from ltl_parser_node.model import ModelConfig, SemanticParser, Vocabulary, meaning
+from ltl_parser_node.model import Ensemble, ModelConfig, SemanticParser, Vocabulary, meaning, \
+    member_dirs
 from ltl_parser_node.sail_data import MAP_NAMES, Instruction, load_map_data, read_settrc
 from osm_map_server import cli
 from osm_map_server.environment import MapError, load_environment
@@ -267,7 +268,7 @@ def test_an_ensemble_reads_its_members_n_best_by_their_mean_log_probability():
     formula of the union."""
     members = [member(1), member(11)]
     own = [[c.postfix for c in m.parse(PAST_THE_SOFA, beam=3)] for m in members]
-    read = sail.Ensemble(members).parse(PAST_THE_SOFA, beam=3)
+    read = Ensemble(members).parse(PAST_THE_SOFA, beam=3)
     assert read[0].postfix == "at_object_lamp" == own[1][0] and "at_object_lamp" not in own[0]
     proposed = {c.postfix for m in members
                 for c in m.beam_search(m.encode_input(PAST_THE_SOFA), 3)}
@@ -278,7 +279,7 @@ def test_an_ensemble_reads_its_members_n_best_by_their_mean_log_probability():
         mean[key] = max(mean.get(key, -float("inf")), score)
     assert {meaning(ltl.parse_postfix(c.postfix)): c.score for c in read} == pytest.approx(mean)
     assert [c.score for c in read] == pytest.approx(sorted(mean.values(), reverse=True))
-    assert sail.Ensemble(members[:1]).parse(PAST_THE_SOFA, beam=3) == \
+    assert Ensemble(members[:1]).parse(PAST_THE_SOFA, beam=3) == \
         members[0].parse(PAST_THE_SOFA, beam=3)  # one member reads as the parser alone
 
 
@@ -288,23 +289,25 @@ def test_a_fold_folder_holds_its_ensemble_members(tmp_path):
     fold = {"environment": "sail", "test_map": "grid", "train_maps": ["jelly", "l"]}
     folder = tmp_path / "sail-grid"
     member(1, fold).save(folder)
-    assert [len(sail.load_fold(folder).members)] == [1]
+    assert [len(Ensemble.load(folder).members)] == [1]
+    assert isinstance(evaluate.load_any_parser(folder), SemanticParser)
     member(11, fold).save(folder / "member-1")
-    loaded = sail.load_fold(folder)
-    assert sail.member_dirs(folder) == [folder, folder / "member-1"]
+    loaded = Ensemble.load(folder)
+    assert member_dirs(folder) == [folder, folder / "member-1"]
+    assert len(evaluate.load_any_parser(folder).members) == 2  # ltl-parse, the node: all of it
     assert loaded.parse(PAST_THE_SOFA, beam=3) == \
-        sail.Ensemble([member(1), member(11)]).parse(PAST_THE_SOFA, beam=3)
+        Ensemble([member(1), member(11)]).parse(PAST_THE_SOFA, beam=3)
     member(12, {**fold, "test_map": "l", "train_maps": ["grid", "jelly"]}).save(
         folder / "member-2")
-    with pytest.raises(ValueError, match="members were trained on different maps"):
-        sail.load_fold(folder)
+    with pytest.raises(ValueError, match="members were trained for different things"):
+        Ensemble.load(folder)
     shutil.rmtree(folder / "member-2")
     (folder / "member-x").mkdir()
     with pytest.raises(ValueError, match="member-<k>, k = 1, 2"):
-        sail.load_fold(folder)
+        Ensemble.load(folder)
     other = SemanticParser(Vocabulary.build(["go to the lamp"], ITEMS), ModelConfig(max_tokens=7))
     with pytest.raises(ValueError, match="member 1 has another vocabulary"):
-        sail.Ensemble([member(1), other])
+        Ensemble([member(1), other])
 
 
 @pytest.mark.parametrize("name", MAP_NAMES)

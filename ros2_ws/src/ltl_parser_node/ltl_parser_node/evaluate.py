@@ -76,7 +76,8 @@ class EvaluationError(ValueError):
 # --------------------------------------------------------------------------- parsers and maps
 
 def load_any_parser(model_dir: Path):
-    """The parser saved in ``model_dir``, by config.json "kind" ("seq2seq" or "baseline")."""
+    """The parser saved in ``model_dir``, by config.json "kind" ("seq2seq", with its ensemble
+    members if it has any, or "baseline")."""
     config_path = Path(model_dir) / "config.json"
     try:
         config = read_model_json(config_path)
@@ -84,8 +85,8 @@ def load_any_parser(model_dir: Path):
         raise EvaluationError(f"no readable model config {config_path}: {exc}") from exc
     kind = config.get("kind") if isinstance(config, dict) else None
     if kind == "seq2seq":
-        from ltl_parser_node.model import SemanticParser
-        return SemanticParser.load(Path(model_dir))
+        from ltl_parser_node.model import load_seq2seq
+        return load_seq2seq(Path(model_dir))
     if kind == "baseline":
         from ltl_parser_node.baseline import BaselineParser
         return BaselineParser.load(Path(model_dir))

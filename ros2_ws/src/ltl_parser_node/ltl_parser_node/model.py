@@ -626,6 +626,97 @@ class SemanticParser:
         return cls(vocab, model_config, network=network.eval(), info=info)
 
 
+MEMBER_PREFIX = "member-"
+"""A model folder holds its first member's files; each further member of its ensemble is a
+folder member-<k> inside it (k = 1, 2, ...; e.g. ``ltl-train --seed k``)."""
+TRAINED_FOR = ("environment", "test_map", "train_maps")
+"""The config entries that say what a parser was trained for: an ensemble's members agree."""
+
+
+def member_dirs(model_dir: Path) -> list[Path]:
+    """A model folder's members (`MEMBER_PREFIX`): the folder itself, then member-1, member-2..."""
+    model_dir = Path(model_dir)
+    found = {}
+    for path in model_dir.glob(MEMBER_PREFIX + "*"):
+        number = path.name.removeprefix(MEMBER_PREFIX)
+        if not (path.is_dir() and number.isdigit() and int(number) >= 1):
+            raise ValueError(f"{path}: a further ensemble member is a folder member-<k>, "
+                             "k = 1, 2, ...")
+        found[int(number)] = path
+    return [model_dir] + [found[k] for k in sorted(found)]
+
+
+class Ensemble:
+    """Independently trained parsers (same data and dev split, so the same vocabulary;
+    different initialisation and shuffling seeds) read as one: an instruction's candidates are
+    the union of the members' n-best lists, each scored by the members' mean log-probability of
+    it (teacher-forced: a formula one member missed is still scored by it), then merged by
+    meaning as one parser's n-best is (`merge_equivalent`). Members disagree most where the map
+    is new, and the mean keeps a reading only one of them is sure of from winning alone. Not
+    for general parsers, whose slots each member would have to ground per map."""
+
+    def __init__(self, members: Sequence[SemanticParser]):
+        if not members:
+            raise ValueError("an ensemble needs at least one member")
+        if len(members) > 1 and any(m.is_general for m in members):
+            raise ValueError("general parsers are not ensembled: a member's slots are grounded "
+                             "per map")
+        vocab = members[0].vocab.to_json()
+        for k, member in enumerate(members[1:], 1):
+            if member.vocab.to_json() != vocab:
+                raise ValueError(f"member {k} has another vocabulary than member 0: members "
+                                 "must be trained on the same data and split")
+        self.members = list(members)
+        self.vocab = members[0].vocab
+        self.info = members[0].info
+
+    @property
+    def is_general(self) -> bool:
+        return self.members[0].is_general
+
+    @classmethod
+    def load(cls, model_dir: Path) -> "Ensemble":
+        """A folder's ensemble (`member_dirs`), each member loaded and checked as a saved parser
+        is (`SemanticParser.load`: JSON and safetensors only); all trained for the same thing
+        (`TRAINED_FOR`)."""
+        dirs = member_dirs(model_dir)
+        members = [SemanticParser.load(path) for path in dirs]
+        trained = [tuple(m.info.get(k) for k in TRAINED_FOR) for m in members]
+        if any(t != trained[0] for t in trained):
+            raise ValueError(f"{model_dir}: its members were trained for different things: "
+                             + "; ".join(f"{p}: {dict(zip(TRAINED_FOR, t))}"
+                                         for p, t in zip(dirs, trained)))
+        return cls(members)
+
+    def parse(self, text: str, beam: int = 20) -> list[Candidate]:
+        """The n-best formulas, best mean log-probability first (a lone member: its own)."""
+        if len(self.members) == 1:
+            return self.members[0].parse(text, beam)
+        _one_blas_thread()  # as `SemanticParser.parse`
+        for member in self.members:
+            member.network.eval()
+        with torch.inference_mode():
+            inputs = [m.encode_input(text) for m in self.members]
+            proposed = list(dict.fromkeys(c.postfix for m, inp in zip(self.members, inputs)
+                                          for c in m.beam_search(inp, beam)))
+            if not proposed:
+                return []
+            total = sum(m.sequence_log_probs(inp, [m.token_ids(p, inp) for p in proposed])
+                        for m, inp in zip(self.members, inputs))
+        mean = (total / len(self.members)).tolist()
+        return merge_equivalent([Candidate(p, s) for p, s in zip(proposed, mean)])
+
+    def mentions(self, text: str) -> list[str]:
+        return self.members[0].mentions(text)
+
+
+def load_seq2seq(model_dir: Path) -> SemanticParser | Ensemble:
+    """The seq2seq parser saved in ``model_dir``, or the `Ensemble` of it and its member-<k>
+    folders when it has any."""
+    dirs = member_dirs(model_dir)
+    return SemanticParser.load(model_dir) if len(dirs) == 1 else Ensemble.load(model_dir)
+
+
 def meaning(f: ltl.Formula) -> ltl.Formula:
     """One value per reading as far as `ltl.simplify` sees it (F G F x, G F x, F G x ...: on
     finite traces all "end at x"). Recurrences (G F x: `ltl.semantics` infinite) are taken by

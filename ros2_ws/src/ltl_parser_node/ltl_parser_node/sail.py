@@ -14,9 +14,9 @@ a search aid, each must still earn its reward. The training loop is `train.Train
 
 Evaluation (``ltl-eval --sail DIR --model DIR``; each fold's model never saw its test map;
 ``--split dev`` scores each fold on its training maps' dev paragraphs instead). A fold's model
-may be an `Ensemble` of members trained with different seeds (`MEMBER_PREFIX`). A sentence is
-read as the formulas of its n-best that name no item or numbered position the sentence does not
-name (`unnamed`; an item seen down the hall counts as naming it), each with its plans; how many,
+may be a `model.Ensemble` of members trained with different seeds (`model.MEMBER_PREFIX`). A
+sentence is read as the formulas of its n-best that name no item or numbered position the
+sentence does not name (`unnamed`; an item seen down the hall counts as naming it), each with its plans; how many,
 and how parse score and plan cost combine, is an `Execution`, chosen on the dev paragraphs:
 
 - single sentences (`SINGLE_EXECUTION`): goal accuracy, the share whose best reading's plan
@@ -49,8 +49,7 @@ from tqdm import tqdm
 from ltl_planner_node import ltl
 from ltl_planner_node.planner import PlanningError, plan, plan_ends
 from ltl_parser_node.metrics import edit_distance, landmark_precision_recall
-from ltl_parser_node.model import Candidate, ModelConfig, SemanticParser, Vocabulary, \
-    _one_blas_thread, merge_equivalent
+from ltl_parser_node.model import Candidate, Ensemble, ModelConfig, SemanticParser, Vocabulary
 from ltl_parser_node.sail_data import MAP_NAMES, Instruction, Paragraph, SailData, load_map_data
 from ltl_parser_node.text import words
 from ltl_parser_node.train import METRICS_FILE, TrainConfig, Trainer, fit_and_save, \
@@ -374,54 +373,6 @@ n-best formula, its cheapest plan, a beam of 4 poses, a quarter of a log-probabi
 segment walked."""
 
 
-MEMBER_PREFIX = "member-"
-"""A fold's folder (`fold_model_dir`) holds its first member's files; each further member of
-its ensemble is a folder member-<k> inside it (k = 1, 2, ...; ``ltl-train --seed k``)."""
-
-
-class Ensemble:
-    """Independently trained parsers of one fold (same training maps, same dev split and so the
-    same vocabulary; different initialisation and shuffling seeds) read as one: a sentence's
-    candidates are the union of the members' n-best lists, each scored by the members' mean
-    log-probability of it (teacher-forced: a formula one member missed is still scored by it),
-    then merged by meaning as one parser's n-best is (`model.merge_equivalent`). Members
-    disagree most where the map is new, and the mean keeps a reading only one of them is sure
-    of from winning alone."""
-
-    def __init__(self, members: Sequence[SemanticParser]):
-        if not members:
-            raise ValueError("an ensemble needs at least one member")
-        vocab = members[0].vocab.to_json()
-        for k, member in enumerate(members[1:], 1):
-            if member.vocab.to_json() != vocab:
-                raise ValueError(f"member {k} has another vocabulary than member 0: members "
-                                 "must be trained on the same maps and split")
-        self.members = list(members)
-        self.vocab = members[0].vocab
-        self.info = members[0].info
-
-    def parse(self, text: str, beam: int = 20) -> list[Candidate]:
-        """The n-best formulas, best mean log-probability first (a lone member: its own)."""
-        if len(self.members) == 1:
-            return self.members[0].parse(text, beam)
-        _one_blas_thread()  # as `SemanticParser.parse`
-        for member in self.members:
-            member.network.eval()
-        with torch.inference_mode():
-            inputs = [m.encode_input(text) for m in self.members]
-            proposed = list(dict.fromkeys(c.postfix for m, inp in zip(self.members, inputs)
-                                          for c in m.beam_search(inp, beam)))
-            if not proposed:
-                return []
-            total = sum(m.sequence_log_probs(inp, [m.token_ids(p, inp) for p in proposed])
-                        for m, inp in zip(self.members, inputs))
-        mean = (total / len(self.members)).tolist()
-        return merge_equivalent([Candidate(p, s) for p, s in zip(proposed, mean)])
-
-    def mentions(self, text: str) -> list[str]:
-        return self.members[0].mentions(text)
-
-
 @dataclass(frozen=True)
 class Reading:
     """One way to execute a sentence from a pose: a formula and one of its plans."""
@@ -559,31 +510,6 @@ def fold_model_dir(model_root: Path, test_map: str) -> Path:
     return Path(model_root) / f"sail-{test_map}"
 
 
-def member_dirs(model_dir: Path) -> list[Path]:
-    """A fold folder's members (`MEMBER_PREFIX`): the folder itself, then member-1, member-2..."""
-    model_dir = Path(model_dir)
-    found = {}
-    for path in model_dir.glob(MEMBER_PREFIX + "*"):
-        number = path.name.removeprefix(MEMBER_PREFIX)
-        if not (path.is_dir() and number.isdigit() and int(number) >= 1):
-            raise ValueError(f"{path}: a further ensemble member is a folder member-<k>, "
-                             "k = 1, 2, ...")
-        found[int(number)] = path
-    return [model_dir] + [found[k] for k in sorted(found)]
-
-
-def load_fold(model_dir: Path) -> Ensemble:
-    """A fold's ensemble (`member_dirs`), each member loaded and checked as a saved parser is
-    (`SemanticParser.load`: JSON and safetensors only); all must be of the same fold."""
-    members = [SemanticParser.load(path) for path in member_dirs(model_dir)]
-    fold = [(m.info.get("test_map"), m.info.get("train_maps")) for m in members]
-    if any(f != fold[0] for f in fold):
-        raise ValueError(f"{model_dir}: its members were trained on different maps: "
-                         + "; ".join(f"{p}: test map {t}, trained on {m}"
-                                     for p, (t, m) in zip(member_dirs(model_dir), fold)))
-    return Ensemble(members)
-
-
 SPLITS = ("test", "dev")
 """What a fold is scored on: its test map, or the dev paragraphs of its training maps (the
 `DEV_FRACTION` that `train_fold` held out for model selection; settings are chosen there)."""
@@ -649,7 +575,7 @@ def evaluate_sail(data_dir: Path, model_root: Path, split: str = "test",
                                   f"ltl-train --sail {data_dir} --test-map {name} --out "
                                   f"{model_dir})")
         try:
-            parser = load_fold(model_dir)
+            parser = Ensemble.load(model_dir)
             parts = fold_paragraphs(data_dir, name, split)
         except (ValueError, RuntimeError, OSError) as exc:
             raise EvaluationError(f"{name} fold: {exc}") from exc
