@@ -104,7 +104,7 @@ def test_pattern_rows_are_written_lifted_and_their_wrong_readings_tabulated(serv
     from ltl_parser_node.pattern_eval import evaluate_patterns, read_rows, tabulate_shapes
     csv = tmp_path / "rows.csv"  # rows written for this test, in Lang2LTL's columns
     csv.write_text("pattern_type,props,utterance,ltl_formula\n"
-                   "visit,\"['a', 'b']\",go to a and b in any order,& F a F b\n"
+                   "visit,\"['a', 'b']\",fly to a and to b whichever you like first,& F a F b\n"
                    "global_avoidance,\"['a']\",never go to a,G ! a\n"
                    "visit,\"['a']\",go to a,G ! a\n", encoding="utf-8")
     result = evaluate_patterns(service, read_rows(csv), keep_rows=True)
