@@ -670,10 +670,6 @@ class Ensemble:
         self.vocab = members[0].vocab
         self.info = members[0].info
 
-    @property
-    def is_general(self) -> bool:
-        return self.members[0].is_general
-
     @classmethod
     def load(cls, model_dir: Path) -> "Ensemble":
         """A folder's ensemble (`member_dirs`), each member loaded and checked as a saved parser
@@ -713,8 +709,8 @@ class Ensemble:
 def load_seq2seq(model_dir: Path) -> SemanticParser | Ensemble:
     """The seq2seq parser saved in ``model_dir``, or the `Ensemble` of it and its member-<k>
     folders when it has any."""
-    dirs = member_dirs(model_dir)
-    return SemanticParser.load(model_dir) if len(dirs) == 1 else Ensemble.load(model_dir)
+    ensemble = Ensemble.load(model_dir)
+    return ensemble.members[0] if len(ensemble.members) == 1 else ensemble
 
 
 def meaning(f: ltl.Formula) -> ltl.Formula:

@@ -16,8 +16,9 @@ Evaluation (``ltl-eval --sail DIR --model DIR``; each fold's model never saw its
 ``--split dev`` scores each fold on its training maps' dev paragraphs instead). A fold's model
 may be a `model.Ensemble` of members trained with different seeds (`model.MEMBER_PREFIX`). A
 sentence is read as the formulas of its n-best that name no item or numbered position the
-sentence does not name (`unnamed`; an item seen down the hall counts as naming it), each with its plans; how many,
-and how parse score and plan cost combine, is an `Execution`, chosen on the dev paragraphs:
+sentence does not name (`unnamed`; an item seen down the hall counts as naming it), each with
+its plans; how many, and how parse score and plan cost combine, is an `Execution`, chosen on
+the dev paragraphs:
 
 - single sentences (`SINGLE_EXECUTION`): goal accuracy, the share whose best reading's plan
   ends at the follower's end position (the intersection, as Chen and Mooney score it; the
