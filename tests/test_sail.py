@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from dataclasses import replace
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -218,6 +219,36 @@ def test_a_paragraph_may_read_its_start_heading_from_its_sentences(grid):
     read = sail.Execution(formulas=1, ends=1, beam=4, cost_weight=0.0, read_start_heading=True)
     assert follower.paragraph(Pose(1, 5, 0), list(nbest), given) == Pose(1, 5, 270)
     assert follower.paragraph(Pose(1, 5, 0), list(nbest), read) == Pose(1, 7, 180)
+
+
+def test_consensus_executes_the_end_most_of_the_n_best_reaches(grid):
+    """"go to the lamp" from the easel facing north: the top formula walks to the hall's end at
+    the hatrack (1, 5); the next two go to the lamp (1, 7), one facing south, one west. Their
+    mass, e^-0.8 + e^-0.9, outweighs the top's e^-0.5, so by end intersection the lamp wins and
+    its best reading is executed; by end pose each lamp pose alone has less than the hatrack;
+    at temperature 0.25 the top formula's lead is sharper than their sum; without consensus
+    the top formula is executed. A paragraph of the one sentence ends alike."""
+    text = "go to the lamp"
+    nbest = [("at_hall_end F", -0.5), ("at_object_lamp F", -0.8),
+             ("at_object_lamp at_heading_left & F", -0.9)]
+    follower = sail.Follower(NBestParser({text: nbest}, mentioned=["at_object_lamp"]),
+                             sail.Walker(grid))
+    start, hatrack, lamp = Pose(1, 6, 0), Pose(1, 5, 0), Pose(1, 7, 180)
+    top = sail.Execution(formulas=3, ends=1, beam=4, cost_weight=0.0)
+    by_intersection = replace(top, consensus="intersection")
+    assert [r.poses[-1] for r in follower.readings(start, text, top)] == \
+        [hatrack, lamp, Pose(1, 7, 270)]
+    assert follower.sentence(start, text, top)[:2] == ("at_hall_end F", [start, hatrack])
+    postfix, poses, error = follower.sentence(start, text, by_intersection)
+    assert (postfix, poses[-1], error) == ("at_object_lamp F", lamp, None)
+    assert follower.sentence(start, text, replace(top, consensus="pose"))[1][-1] == hatrack
+    assert follower.sentence(start, text, replace(by_intersection,
+                                                  temperature=0.25))[1][-1] == hatrack
+    assert sail.execute(follower.parser, follower.walker, start, text)[1][-1] == hatrack
+    assert follower.paragraph(start, [text], top) == hatrack
+    assert follower.paragraph(start, [text], by_intersection) == lamp
+    with pytest.raises(ValueError, match="consensus"):
+        sail.Execution(formulas=3, ends=1, beam=1, cost_weight=0.0, consensus="heading")
 
 
 def test_a_sentence_reading_takes_each_end_pose_its_formula_can_stop_at(grid):

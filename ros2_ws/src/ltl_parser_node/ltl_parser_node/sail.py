@@ -332,6 +332,10 @@ class SentenceScore:
     error: str | None
 
 
+CONSENSUS = ("intersection", "pose")
+"""What readings may agree on (`Execution.consensus`): the end intersection or the end pose."""
+
+
 @dataclass(frozen=True)
 class Execution:
     """How a follower executes sentences: each sentence's top `formulas` n-best formulas that
@@ -344,18 +348,55 @@ class Execution:
     pose after its last sentence. With `read_start_heading` the paragraph's start heading is
     itself read from the sentences: the beam starts at the start intersection facing each way,
     all scored alike (the writer could not know which way the follower would face: 690 of the
-    corpus's 700 paragraphs start facing heading 0 whatever their first sentence says)."""
+    corpus's 700 paragraphs start facing heading 0 whatever their first sentence says).
+
+    With a `consensus` (minimum-Bayes-risk execution), readings that end alike pool their
+    probability: many n-best formulas, different in spelling or in meaning, end at the same
+    place, and goal accuracy judges only the end. A single sentence's formulas each vote with
+    their best reading's end (the intersection, or the pose) and the softmax of their scores at
+    `temperature`; the best reading reaching the end with the most mass is executed. A
+    paragraph scores each beam pose by the pooled mass of the readings reaching it (from every
+    beam pose) instead of the best one's, and ends at the pose (or intersection) with the most
+    mass. Without one, the best reading is executed and a beam pose keeps its best score."""
 
     formulas: int
     ends: int
     beam: int
     cost_weight: float
     read_start_heading: bool = False
+    consensus: str | None = None
+    temperature: float = 1.0
 
     def __post_init__(self):
         if min(self.formulas, self.ends, self.beam) < 1 or not 0 <= self.cost_weight < math.inf:
             raise ValueError(f"{self}: formulas, ends and beam must be at least 1 and "
                              "cost_weight a finite number >= 0")
+        if self.consensus not in (None, *CONSENSUS) or not 0 < self.temperature < math.inf:
+            raise ValueError(f"{self}: consensus must be None or one of "
+                             f"{', '.join(CONSENSUS)}, temperature a finite number > 0")
+
+    def end_of(self, pose: Pose) -> Pose | tuple[int, int]:
+        """What readings agree on under `consensus`: the end intersection, or the end pose."""
+        return pose.node if self.consensus == "intersection" else pose
+
+    def pooled(self, scores: Sequence[float]) -> float:
+        """The score of the readings that agree on an end: the best one's; under `consensus`
+        T log sum exp(score / T), the log of their probability mass at temperature T (a softmax
+        over the n-best, whose normaliser every end shares) scaled back to score units."""
+        best = max(scores)
+        if self.consensus is None:
+            return best
+        return best + self.temperature * math.log(
+            sum(math.exp((s - best) / self.temperature) for s in scores))
+
+    def agreed(self, ends: Sequence[tuple[Pose, float]]) -> Pose:
+        """The best of the scored end poses (best first) whose `end_of` has the best `pooled`
+        score: the best pose itself without `consensus`; ties go to the earlier end."""
+        groups: dict[Pose | tuple[int, int], list[float]] = {}
+        for pose, score in ends:
+            groups.setdefault(self.end_of(pose), []).append(score)
+        chosen = max(groups, key=lambda end: self.pooled(groups[end]))
+        return next(pose for pose, _ in ends if self.end_of(pose) == chosen)
 
 
 SENTENCE_BY_SENTENCE = Execution(formulas=20, ends=1, beam=1, cost_weight=0.0)
@@ -434,7 +475,8 @@ class Follower:
         """(postfix, planned poses, error) of the sentence's best reading from `start`."""
         found = self.readings(start, text, execution)
         if found:
-            return found[0].postfix, list(found[0].poses), None
+            best = self.agreed(found, execution)
+            return best.postfix, list(best.poses), None
         _, top, error = self.candidates(text)
         return top, None, error or "plan: no candidate names only what the sentence names " \
             "and plans"
@@ -446,16 +488,26 @@ class Follower:
         beam = {Pose(start.x, start.y, h) if execution.read_start_heading else start: 0.0
                 for h in (HEADINGS if execution.read_start_heading else [start.heading])}
         for text in texts:
-            reached: dict[Pose, float] = {}
+            totals: dict[Pose, list[float]] = {}
             for pose, score in beam.items():
                 for r in self.readings(pose, text, execution):
-                    total = score + r.score(execution)
-                    if total > reached.get(r.poses[-1], -math.inf):
-                        reached[r.poses[-1]] = total
-            if reached:
-                best = sorted(reached.items(), key=lambda kv: -kv[1])[:execution.beam]
-                beam = dict(best)
-        return max(beam.items(), key=lambda kv: kv[1])[0]
+                    totals.setdefault(r.poses[-1], []).append(score + r.score(execution))
+            if totals:
+                reached = {pose: execution.pooled(scores) for pose, scores in totals.items()}
+                beam = dict(sorted(reached.items(), key=lambda kv: -kv[1])[:execution.beam])
+        return execution.agreed(sorted(beam.items(), key=lambda kv: -kv[1]))
+
+    @staticmethod
+    def agreed(readings: Sequence[Reading], execution: Execution) -> Reading:
+        """The reading a sentence executes (`readings`, best first): the best, or under
+        `Execution.consensus` the best reaching the end most of the n-best's mass reaches, each
+        formula voting once, with its best reading."""
+        votes: dict[int, Reading] = {}
+        for r in readings:
+            votes.setdefault(r.rank, r)
+        end = execution.end_of(execution.agreed([(r.poses[-1], r.score(execution))
+                                                 for r in votes.values()]))
+        return next(r for r in readings if execution.end_of(r.poses[-1]) == end)
 
 
 def execute(parser: SemanticParser | Ensemble, walker: Walker, start: Pose, text: str,
@@ -603,7 +655,9 @@ def _percent(value: float | None) -> str:
 def _execution(setting: dict) -> str:
     return (f"top {setting['formulas']} formulas x {setting['ends']} end poses, beam "
             f"{setting['beam']}, cost weight {setting['cost_weight']:g}"
-            + (", start heading read" if setting.get("read_start_heading") else ""))
+            + (", start heading read" if setting.get("read_start_heading") else "")
+            + (f", consensus by end {setting['consensus']} at temperature "
+               f"{setting['temperature']:g}" if setting.get("consensus") else ""))
 
 
 def format_tables(result: dict) -> str:
