@@ -405,14 +405,20 @@ plan; paragraphs from the single end pose of the previous sentence's plan."""
 SINGLE_EXECUTION = SENTENCE_BY_SENTENCE
 """Single sentences: on the folds' dev paragraphs (676 sentences) every cost weight above 0 lost
 single-sentence goal accuracy (81.07% at 0, 80.03-80.33% at 0.25, 74.4% at 2) and more formulas
-or end poses change nothing at weight 0 (`scripts/sail_execution_sweep.py`)."""
+or end poses change nothing at weight 0 (`scripts/sail_execution_sweep.py`). No `consensus`
+either (``--consensus``, the two-member ensembles): by end pose at temperature 1 it gained one
+dev sentence (81.95% -> 82.10%, any of 5, 10, 20 formulas), by end intersection none at
+temperature 0.5 or 1 and it lost 3-4 at 2; the n-best is too peaked for pooling to matter."""
 PARAGRAPH_EXECUTION = Execution(formulas=20, ends=1, beam=4, cost_weight=0.25,
                                 read_start_heading=True)
 """Paragraphs: the best of the sweep's settings on the folds' dev paragraphs (140: 47.86%
 against 42.86% sentence by sentence and 45.00% for the best with the start heading given),
 ties to the smallest search (`scripts/sail_execution_sweep.py`): the start heading read, every
 n-best formula, its cheapest plan, a beam of 4 poses, a quarter of a log-probability unit per
-segment walked."""
+segment walked. Pooling a beam pose's readings (`consensus`, ``--consensus``, the two-member
+ensembles) lost dev paragraphs at temperature 0.5 and 1 (42.14-43.57% against 45.71%) and won
+one at best at 2 (46.43%, by end pose, 20 formulas; that setting lost 17 of the 700 test
+paragraphs), so a pose keeps its best reading's score."""
 
 
 @dataclass(frozen=True)
