@@ -481,7 +481,7 @@ class Follower:
         """(postfix, planned poses, error) of the sentence's best reading from `start`."""
         found = self.readings(start, text, execution)
         if found:
-            best = self.agreed(found, execution)
+            best = self.chosen(found, execution)
             return best.postfix, list(best.poses), None
         _, top, error = self.candidates(text)
         return top, None, error or "plan: no candidate names only what the sentence names " \
@@ -504,7 +504,7 @@ class Follower:
         return execution.agreed(sorted(beam.items(), key=lambda kv: -kv[1]))
 
     @staticmethod
-    def agreed(readings: Sequence[Reading], execution: Execution) -> Reading:
+    def chosen(readings: Sequence[Reading], execution: Execution) -> Reading:
         """The reading a sentence executes (`readings`, best first): the best, or under
         `Execution.consensus` the best reaching the end most of the n-best's mass reaches, each
         formula voting once, with its best reading."""
