@@ -118,3 +118,20 @@ def test_pattern_rows_are_written_lifted_and_their_wrong_readings_tabulated(serv
     assert rows[2]["equivalent"] is False  # its gold says the opposite of its words
     table = tabulate_shapes(rows)
     assert "visit: 2 rows" in table and "gold  G !a" in table
+
+
+def test_a_reading_that_ignores_one_constraint_keeps_little_of_the_reward() -> None:
+    # "visit Alpha, then Beta, never Beta before Alpha" with the flight b, a, b breaking it: the
+    # sequence, which accepts that flight, earns a fifth of the ordered visit's reward
+    from ltl_parser_node.annotate import PatternExample
+    from ltl_parser_node.patterns import ordered_visit, sequenced_visit
+    from ltl_parser_node.train_general import pattern_reward
+    a, b = frozenset({"at_a"}), frozenset({"at_b"})
+    example = PatternExample("text", "map", "ordered_visit",
+                             ltl.to_postfix(ordered_visit(["at_a", "at_b"])),
+                             positive=((a, b),), negative=((b, a, b), (a,)))
+    named = {"at_a", "at_b"}
+    assert pattern_reward(example, example.formula, named) == 1.0
+    sequence = ltl.to_postfix(sequenced_visit(["at_a", "at_b"]))
+    assert pattern_reward(example, sequence, named) == pytest.approx(0.2)
+    assert pattern_reward(example, "at_a G", named) == 0.0  # rejects the satisfying flight

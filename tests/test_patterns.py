@@ -81,6 +81,37 @@ def test_traces_tell_the_formula_from_every_rival_the_search_proposes(formula) -
         assert told_apart or equivalent(formula, rival), ltl.to_infix(rival)
 
 
+D = "at_d"
+
+
+@pytest.mark.parametrize("formula, misreading", [
+    (P.strictly_ordered_visit([A, B, C]), P.ordered_visit([A, B, C])),
+    (P.strictly_ordered_visit([A, B, C, D]), P.ordered_visit([A, B, C, D])),
+    (P.ordered_visit([A, B, C]), P.sequenced_visit([A, B, C])),
+    (P.ordered_visit([A, B, C, D]), P.strictly_ordered_visit([A, B, C, D])),
+], ids=lambda f: ltl.to_infix(f)[:40])
+def test_order_traces_break_what_a_misreading_of_the_order_ignores(formula, misreading) -> None:
+    # a strict order read without its no-return part, an ordered visit read as a sequence or
+    # as a strict order: for three or more landmarks random traces seldom told them apart
+    # (the rivals listed them b, a, c), so every seed must, given the task's order
+    order = [A, B, C, D][:len(ltl.propositions(formula))]
+    for seed in range(5):
+        found = P.traces(random.Random(seed), formula, order=order)
+        assert not all(P.holds(misreading, t) for t in found.positive) \
+            or any(P.holds(misreading, t) for t in found.negative), seed
+    assert misreading in P.rivals(formula, order=order)
+
+
+def test_order_contrasts_step_out_of_the_order_once_at_each_pair() -> None:
+    # the stops of each flight (away between every two): in order, b early, a re-entered
+    away = frozenset((P.OTHER,))
+    made = P.order_contrasts([A, B, C])
+    assert all(t[0] == away and t[-1] == away and all(s == away for s in t[::2]) for t in made)
+    flights = {tuple(next(iter(s)) for s in t if s != away) for t in made}
+    assert flights == {(A, B, C), (B, A, B, C), (A, A, B, C), (A, C, B, C), (A, B, B, C)}
+    assert P.order_contrasts([A]) == []
+
+
 def test_a_patrol_is_told_by_lassos_from_ending_at_both() -> None:
     patrol = P.patrolling([A, B])
     found = P.traces(random.Random(2), patrol)
@@ -353,6 +384,16 @@ def test_count_traces_tell_each_count_from_its_neighbours_and_the_off_by_one_sta
     ("ordered_visit", 2, 0, ("no sooner than after", "has to wait until")),
     ("strictly_ordered_visit", 5, 0, ("once you leave a place", "never revisiting a place")),
     ("strictly_ordered_visit", 2, 0, ("once you leave", "just one visit to")),
+    ("ordered_visit", 2, 0, ("must come before", "not Beta Park until Alpha Hall", "only then",
+                             "is off limits until")),
+    ("ordered_visit", 3, 0, ("off limits until the one before it", "before its turn")),
+    ("strictly_ordered_visit", 2, 0, ("never return to Alpha Hall before", "left for good")),
+    ("strictly_ordered_visit", 4, 0, ("never returning to a place you have left",
+                                      "no going back", "doubling back")),
+    ("upper_restricted_avoidance", 1, 3, ("but no more than", "is not to be visited more than",
+                                          "do not go there again")),
+    ("exact_restricted_avoidance", 1, 2, ("not once more", "no more, no less",
+                                          "not fewer and not more")),
     ("patrolling", 5, 0, ("over and over again", "endless rounds", "keep returning to")),
 ])
 def test_the_grammar_says_counts_orders_and_patrols_in_these_words(family, k, count, said) -> None:
@@ -372,3 +413,24 @@ def test_focus_families_are_half_of_the_instructions() -> None:
     assert 0.45 < share < 0.75, share
     with pytest.raises(ValueError, match="unknown pattern families"):
         ann.PatternAnnotator(maps, seed=5, focus=("ordered", ))
+
+
+def test_annotated_orders_of_three_or_more_are_told_from_their_misreadings() -> None:
+    # the annotator passes each task's order to the traces: a strict order's examples break
+    # the ordered reading, an ordered visit's break the sequence (each checked on the rows
+    # without an avoid clause, the order read off a satisfying flight's first visits)
+    maps = [ann.random_map(random.Random(i), i) for i in range(2)]
+    misreading = {"strictly_ordered_visit": P.ordered_visit, "ordered_visit": P.sequenced_visit}
+    examples = ann.PatternAnnotator(maps, seed=6, focus=tuple(misreading)).examples(120)
+    checked = 0
+    for e in (e for e in examples if e.family in misreading):
+        formula = ltl.parse_postfix(e.formula)
+        props = ltl.propositions(formula)
+        order = list(dict.fromkeys(p for s in e.positive[0] for p in sorted(s) if p in props))
+        if len(order) < 3 or \
+                ltl.simplify(P.FAMILIES[e.family].build(order)) != ltl.simplify(formula):
+            continue
+        checked += 1
+        wrong = misreading[e.family](order)
+        assert any(P.holds(wrong, t) for t in e.negative), e.utterance
+    assert checked >= 10, checked

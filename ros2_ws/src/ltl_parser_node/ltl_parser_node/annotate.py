@@ -561,16 +561,16 @@ class PatternAnnotator:
             family = (rng.choice(FLIGHT_FAMILIES) if rng.random() < P_FLIGHT
                       else rng.choice(LANG2LTL_FAMILIES))
         if family == "flight":
-            text, formula = self._flight(lmap)
-            found = patterns.traces(rng, formula)
+            text, formula, order = self._flight(lmap)
+            found = patterns.traces(rng, formula, order=order)
         else:
-            text, formula = self._pattern(lmap, family)
+            text, formula, order = self._pattern(lmap, family)
             if family in CONSTRAINED_FAMILIES and rng.random() < P_CONSTRAINED:
                 text, constraint = self._constrain(lmap, family, formula, text)
-                found = patterns.constrained_traces(rng, formula, constraint)
+                found = patterns.constrained_traces(rng, formula, constraint, order=order)
                 formula = ("&", formula, constraint)
             else:
-                found = patterns.traces(rng, formula)
+                found = patterns.traces(rng, formula, order=order)
         if found is None:
             return None
         utterance = sentence_case([p for p in (rng.choice(_OPENERS), text) if p])
@@ -586,7 +586,9 @@ class PatternAnnotator:
     def _say(self, lmap: LandmarkMap, props: Sequence[str]) -> list[str]:
         return [say_name(self.rng, lmap.variants[p]) for p in props]
 
-    def _pattern(self, lmap: LandmarkMap, family: str) -> tuple[str, ltl.Formula]:
+    def _pattern(self, lmap: LandmarkMap, family: str) -> tuple[str, ltl.Formula, list[str]]:
+        """A phrasing of the family over landmarks of the map, its formula and the landmarks
+        in the order the family takes them."""
         rng = self.rng
         build = patterns.FAMILIES[family]
         if build.takes == "count":
@@ -598,7 +600,7 @@ class PatternAnnotator:
             props = self._pick(lmap, rng.randint(low, high))
             intent = grammar.PatternIntent(family, tuple(props))
             formula = build.build(*((props,) if build.takes == "list" else props))
-        return grammar.render(intent, self._say(lmap, props), rng), formula
+        return grammar.render(intent, self._say(lmap, props), rng), formula, props
 
     def _constrain(self, lmap: LandmarkMap, family: str, task: ltl.Formula,
                    text: str) -> tuple[str, ltl.Formula]:
@@ -620,9 +622,9 @@ class PatternAnnotator:
             text += grammar.avoid_after(rng).format(x=said)
         return text, patterns.global_avoidance(avoided)
 
-    def _flight(self, lmap: LandmarkMap) -> tuple[str, ltl.Formula]:
+    def _flight(self, lmap: LandmarkMap) -> tuple[str, ltl.Formula, list[str]]:
         """From a start (sometimes) along a route (sometimes ending with a landing), keeping
-        away from one or two landmarks (sometimes)."""
+        away from one or two landmarks (sometimes); and the start and route in order."""
         rng = self.rng
         n_route, n_avoid = rng.randint(1, 4), (0, 1, 1, 2)[rng.randrange(4)]
         has_start = rng.random() < 0.4
@@ -654,7 +656,7 @@ class PatternAnnotator:
             else:
                 parts[-1] += grammar.avoid_after(rng).format(x=said)
             formula = ("&", formula, patterns.global_avoidance(avoid))
-        return sentence_case(parts), formula
+        return sentence_case(parts), formula, ([start] if start else []) + route
 
 
 def pattern_maps(random_maps: int = 40, seed: int = 0) -> list[LandmarkMap]:

@@ -394,12 +394,15 @@ def lasso_traces(rng: random.Random, f: Formula, n_positive: int = 8,
     return Traces(tuple(pos[:n_positive] + extra_pos), tuple(neg[:n_negative] + extra_neg))
 
 
-def rivals(f: Formula, max_tokens: int = 64) -> list[Formula]:
+def rivals(f: Formula, max_tokens: int = 64, order: Sequence[str] = ()) -> list[Formula]:
     """The hypotheses the training search proposes over f's landmarks (`proposals`, in the
-    order f names them and reversed, so that a reading with the order turned round is one),
-    other than f itself."""
+    task's order, then the others in the order f's postfix names them, and reversed, so that a
+    reading with the order turned round is one), other than f itself. Without the task's order
+    an ordered visit of three names them b, a, c (`!b U a` is written "b ! a U"), and its
+    neighbours over a, b, c (the sequence, the strict order) were no rivals."""
     props = ltl.propositions(f)
-    named = list(dict.fromkeys(t for t in ltl.to_postfix(f).split() if t in props))
+    named = list(dict.fromkeys([*(p for p in order if p in props),
+                                *(t for t in ltl.to_postfix(f).split() if t in props)]))
     postfixes = set(proposals(named, max_tokens)) | set(proposals(named[::-1], max_tokens))
     own = ltl.simplify(f)
     return [g for g in map(ltl.parse_postfix, sorted(postfixes)) if ltl.simplify(g) != own]
@@ -409,14 +412,16 @@ def contrast_traces(f: Formula, positive: Sequence["Trace | Lasso"],
                     negative: Sequence["Trace | Lasso"],
                     find_positive: Callable[[Formula], "Trace | Lasso | None"],
                     find_negative: Callable[[Formula], "Trace | Lasso | None"],
-                    ) -> tuple[list["Trace | Lasso"], list["Trace | Lasso"]]:
+                    order: Sequence[str] = ()) -> tuple[list["Trace | Lasso"],
+                                                        list["Trace | Lasso"]]:
     """For each rival hypothesis the given trajectories cannot tell from f (it holds on every
     positive and on no negative), one that does: find_positive(g), a trajectory of f that g
     breaks, else find_negative(g), one of g that breaks f. Without them the reward cannot
-    tell an ordered visit from a sequenced one, or "at most 3 times" from "at most twice"."""
+    tell an ordered visit from a sequenced one, or "at most 3 times" from "at most twice".
+    order: the task's landmarks in the order it names them (`rivals`)."""
     extra_pos: list["Trace | Lasso"] = []
     extra_neg: list["Trace | Lasso"] = []
-    for g in rivals(f):
+    for g in rivals(f, order=order):
         pos, neg = [*positive, *extra_pos], [*negative, *extra_neg]
         if not all(holds(g, t) for t in pos) or any(holds(g, t) for t in neg):
             continue
@@ -431,10 +436,12 @@ def contrast_traces(f: Formula, positive: Sequence["Trace | Lasso"],
 
 
 def traces(rng: random.Random, f: Formula, n_positive: int = 8, n_negative: int = 16,
-           p_pair: float = 0.15) -> Traces | None:
+           p_pair: float = 0.15, order: Sequence[str] = ()) -> Traces | None:
     """Positive and negative trajectories of f over its propositions and one unnamed
     landmark: lassos for a recurrence (`lasso_traces`), else finite traces, with contrast
-    traces against every rival hypothesis they could not tell from f (`contrast_traces`).
+    traces against every rival hypothesis they could not tell from f (`contrast_traces`), and
+    the count and order contrasts (`visit_counts`, `order_contrasts` over ``order``, the
+    task's landmarks in the order it names them), each labelled by f.
     Some letters of a finite trace hold two propositions at once (with probability p_pair per
     trace), so rewards follow LTLf semantics and not only one-landmark-at-a-time flights.
     None when no satisfying trajectory is found."""
@@ -461,13 +468,33 @@ def traces(rng: random.Random, f: Formula, n_positive: int = 8, n_negative: int 
         t = satisfying_trace(rng, h, letters)
         return tuple(t) if t is not None else None
 
+    made = visit_counts(props[0]) if len(props) == 1 else order_contrasts(
+        [p for p in order if p in props])
+    pos += [t for t in made if ltl.accepts(f, t) and t not in pos]
+    neg += [t for t in made if not ltl.accepts(f, t) and t not in neg]
     extra_pos, extra_neg = contrast_traces(f, pos, neg,
                                            lambda g: find(ltl.conj(f, ltl.neg(g))),
-                                           lambda g: find(ltl.conj(g, ltl.neg(f))))
-    counted = visit_counts(props[0]) if len(props) == 1 else []
-    extra_pos += [t for t in counted if ltl.accepts(f, t) and t not in pos]
-    extra_neg += [t for t in counted if not ltl.accepts(f, t) and t not in neg]
+                                           lambda g: find(ltl.conj(g, ltl.neg(f))), order)
     return Traces(tuple(pos + extra_pos), tuple(neg + extra_neg))
+
+
+def order_contrasts(order: Sequence[str]) -> list[Trace]:
+    """Flights through the landmarks in this order, away between stops, and the same flight
+    stepping out of the order once at each pair a, b: b visited early (b, a, b), and a left
+    and re-entered before b (a, a, b). A list task is labelled on each: they tell an ordered
+    visit from a sequence (which allows b before a) and a strict order from an ordered visit
+    (which allows going back to a), the readings random traces seldom show apart."""
+    if len(order) < 2:
+        return []
+    away = frozenset((OTHER,))
+
+    def flight(stops: Sequence[str]) -> Trace:
+        return (away, *(state for p in stops for state in (frozenset((p,)), away)))
+    out = [flight(order)]
+    for i, (a, b) in enumerate(zip(order, order[1:])):
+        head, tail = list(order[:i]), list(order[i + 2:])
+        out += [flight([*head, b, a, b, *tail]), flight([*head, a, a, b, *tail])]
+    return out
 
 
 def visit_counts(p: str) -> list[Trace]:
@@ -488,13 +515,13 @@ def visit_counts(p: str) -> list[Trace]:
 
 
 def constrained_traces(rng: random.Random, task: Formula, constraint: Formula,
-                       n_breaking: int = 3) -> Traces | None:
-    """Trajectories of task & constraint (`traces`), the breaking ones joined by trajectories
-    that do the task but break the constraint (fly over the avoided place): only those tell a
-    reading that drops the constraint from one that keeps it. None when the conjunction has
-    no satisfying trajectory."""
+                       n_breaking: int = 3, order: Sequence[str] = ()) -> Traces | None:
+    """Trajectories of task & constraint (`traces`, ``order`` the task's landmarks in order),
+    the breaking ones joined by trajectories that do the task but break the constraint (fly
+    over the avoided place): only those tell a reading that drops the constraint from one that
+    keeps it. None when the conjunction has no satisfying trajectory."""
     f = ltl.conj(task, constraint)
-    found = traces(rng, f)
+    found = traces(rng, f, order=order)
     if found is None:
         return None
     breaking = traces(rng, ltl.conj(task, ltl.neg(constraint)), n_positive=n_breaking,

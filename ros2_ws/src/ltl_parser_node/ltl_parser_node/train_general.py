@@ -12,8 +12,9 @@ to the environment's propositions through the mention pointer. It trains on
   (trace, prefix, planner, mention, cover, canonical) on the city's own map;
 - synthetic instructions of every mission pattern (`ltl-annotate --patterns`), each with
   trajectories that satisfy its intent and trajectories that break each of its constraints.
-  A formula is rewarded when it accepts every satisfying trajectory, halved for each breaking
-  one it accepts, for each named landmark it leaves out and for each token it wastes.
+  A formula is rewarded when it accepts every satisfying trajectory, cut to a fifth for each
+  breaking one it accepts, halved for each named landmark it leaves out and each token it
+  wastes.
 
 No human-written LTL is read. The search proposes, besides the beam's candidates, every pattern
 family over the named landmarks (`patterns.proposals`); they too must earn their reward.
@@ -69,18 +70,25 @@ class Row:
     example: Example | PatternExample
 
 
+BREAKING_ACCEPTED = 0.2
+"""The reward's factor for each breaking trajectory a formula accepts. At 0.5 the readings that
+ignore one constraint (an ordered visit read as a sequence, a strict order without its
+no-return part) kept half the training weight of an instruction between them, and the model
+learned them as readily as the right one."""
+
+
 def pattern_reward(example: PatternExample, postfix: str, mentioned: set[str]) -> float:
     """1 for a formula that accepts every satisfying trajectory and rejects every breaking
     one (lassos under infinite-trace semantics: a patrol is what its cycle repeats); 0 if it
-    rejects a satisfying one; halved for each breaking one accepted, each named landmark left
-    out and each token that ltl.simplify removes."""
+    rejects a satisfying one; times BREAKING_ACCEPTED for each breaking one accepted, halved
+    for each named landmark left out and each token that ltl.simplify removes."""
     formula = ltl.parse_postfix(postfix)
     if not all(holds(formula, t) for t in example.positive):
         return 0.0
     wrong = sum(holds(formula, t) for t in example.negative)
     simplest = len(ltl.to_postfix(ltl.simplify(formula)).split())
-    return 0.5 ** (wrong + len(mentioned - ltl.propositions(formula))
-                   + max(0, len(postfix.split()) - simplest))
+    return BREAKING_ACCEPTED ** wrong * 0.5 ** (len(mentioned - ltl.propositions(formula))
+                                                + max(0, len(postfix.split()) - simplest))
 
 
 def fine_tuned(init: SemanticParser, info: dict) -> SemanticParser:
