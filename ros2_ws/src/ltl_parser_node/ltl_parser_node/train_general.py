@@ -264,6 +264,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--max-minutes", type=float, default=40.0)
     ap.add_argument("--word-dropout", type=float, default=0.1)
     ap.add_argument("--beam", type=int, default=12, help="training beam (parsing uses 20)")
+    ap.add_argument("--lr", type=float, default=TrainConfig.lr,
+                    help="Adam learning rate (the paper's 0.001); a fine-tune from --init may "
+                         "want less, so that it does not walk away from what it starts with")
     ap.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
     ap.add_argument("--init", type=Path,
                     help="start from this trained general parser (vocabulary and weights)")
@@ -275,7 +278,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     signals = DEFAULT_SIGNALS + ("alt",) if args.alt else DEFAULT_SIGNALS
     config = TrainConfig(epochs=args.epochs, seed=args.seed, signals=signals,
                          max_minutes=args.max_minutes, word_dropout=args.word_dropout,
-                         beam=args.beam, memory_size=MEMORY_SIZE)
+                         beam=args.beam, lr=args.lr, memory_size=MEMORY_SIZE)
     return run_training("ltl-train-general", args.out, lambda: train_general(
         args.data, args.patterns, args.out, config,
         exclude=[c for c in args.exclude.split(",") if c], targets=args.targets,
