@@ -284,7 +284,6 @@ TEMPLATES: dict[str, tuple[str, ...]] = {
         "{a} can be visited, but only up to {n}",
         "once you have visited {a} {n}, do not go there again",
         "you may go to {a}, but not more than {n} in total",
-
         "{v} {a} no more than {n}", "{v} {a} {n} or fewer", "{v} {a} {n} or less",
         "{a} should not be visited more than {n}", "keep your visits to {a} to {n} or fewer",
         "{a} may be visited, but not more than {n}", "{v} {a} not more than {n}",
