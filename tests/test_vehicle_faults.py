@@ -18,7 +18,7 @@ import pytest  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
 from pymavlink.dialects.v20 import ardupilotmega as mavlink  # noqa: E402
 
-from drone_bridge.vehicle import SigningRejected, Vehicle  # noqa: E402
+from drone_bridge.vehicle import MAX_SENDS, SigningRejected, Vehicle, sends_needed  # noqa: E402
 from test_mission_protocol import HOME, SITL, free_udp_port, start_sitl  # noqa: E402
 
 CLI = str(Path(sys.executable).with_name("drone-mission"))
@@ -70,6 +70,29 @@ def test_twenty_waypoints_complete_at_forty_percent_loss_each_way(spawn, tmp_pat
     done = fly(address, twenty_waypoints(tmp_path))
     assert done.returncode == 0, done.stderr + done.stdout
     assert reached(done) == list(range(1, 23))
+
+
+def test_a_request_is_sent_more_often_the_lossier_the_link() -> None:
+    assert sends_needed(0.0, 6) == 6
+    assert sends_needed(0.1, 6) == 6  # 0.1 ** 6 is already under the 1e-4 aimed at
+    assert sends_needed(0.4, 6) == 11  # 0.4 ** 11 = 4e-5, 0.4 ** 10 = 1e-4 and a bit
+    assert sends_needed(0.99, 6) == sends_needed(1.0, 6) == MAX_SENDS
+    assert sends_needed(0.4, 30) == 30
+
+
+def test_the_links_measured_loss_sets_how_often_a_command_is_sent(spawn) -> None:
+    """A seed whose first DO_SET_MODE was lost six times over (40% each way) failed a flight
+    with five resends; the vehicle's sequence numbers show the loss, and it is resent more."""
+    sends = {}
+    for loss in ("0", "0.4"):
+        address, _ = start_sitl(spawn, "--speedup", "50", "--loss", loss, "--seed", "3")
+        vehicle = Vehicle(address)
+        vehicle.connect(30.0)
+        vehicle.pump(2.0)  # enough telemetry for the loss to show in the sequence numbers
+        sends[loss] = vehicle.sends()
+        vehicle.close()
+    assert sends["0"] == 6
+    assert 8 <= sends["0.4"] <= MAX_SENDS, sends
 
 
 def test_a_wrong_signing_key_says_signed_traffic_was_rejected(spawn, tmp_path) -> None:

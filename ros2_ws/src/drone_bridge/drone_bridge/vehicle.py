@@ -11,6 +11,7 @@ disarms it and says so.
 from __future__ import annotations
 
 import collections
+import math
 import os
 import time
 from pathlib import Path
@@ -31,9 +32,23 @@ GCS_COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER
 _NOT_READY = {mavlink.MAV_RESULT_TEMPORARILY_REJECTED, mavlink.MAV_RESULT_FAILED,
               mavlink.MAV_RESULT_DENIED}
 COMMAND_MIN_RETRANSMIT = 0.2  # s: commands are resent no faster than this, however fast the link
+ALL_SENDS_LOST = 1e-4  # the chance, on a lossy link, that every send of a request is lost
+MAX_SENDS = 20  # a request is sent at most this often, however lossy the link
 BOOT_TIME_SLACK_MS = 1000  # a boot clock this far behind its last reading means a restart
 BOOT_MODES = {"STABILIZE", "MANUAL"}  # what ArduCopter and PX4 come up in
 _TIMED_MESSAGES = ("ATTITUDE", "GLOBAL_POSITION_INT", "SYSTEM_TIME", "LOCAL_POSITION_NED")
+
+
+def sends_needed(loss: float, minimum: int) -> int:
+    """How often to send a request so that, when each send is lost with probability `loss`,
+    all of them are lost with probability at most ALL_SENDS_LOST: at least `minimum`, at most
+    MAX_SENDS. At 40% loss each way six sends all fail once in 244 requests, eleven once in
+    24,000."""
+    if loss <= 0.0:
+        return minimum
+    if loss >= 1.0:
+        return max(minimum, MAX_SENDS)
+    return max(minimum, min(MAX_SENDS, math.ceil(math.log(ALL_SENDS_LOST) / math.log(loss))))
 
 
 class VehicleError(RuntimeError):
@@ -430,7 +445,7 @@ class Vehicle:
     def command(self, command: int, *params: float, timeout: float | None = None,
                 confirm: Callable[[float], bool] | None = None) -> int:
         """COMMAND_LONG, resent (confirmation counting up) after the link's round-trip timeout
-        until answered or the budget of (retries + 1) x `timeout` has passed; returns the
+        until answered or the budget of `sends()` x `timeout` has passed; returns the
         MAV_RESULT. IN_PROGRESS acks extend the wait. `confirm(sent_at)` says whether the
         command's effect is already visible in telemetry (the mode or arming in a heartbeat that
         came after `sent_at`): on a lossy link that counts as ACCEPTED when the ack is lost.
@@ -438,7 +453,7 @@ class Vehicle:
         p = list(params) + [0.0] * (7 - len(params))
         timeout = timeout or self.command_timeout
         first_sent = time.monotonic()
-        budget_end = first_sent + (self.command_retries + 1) * timeout
+        budget_end = first_sent + self.sends() * timeout
         confirmation = 0
         while True:
             self._check_interrupt()
@@ -466,6 +481,13 @@ class Vehicle:
                 raise LinkLost(f"{command_name(command)}: no COMMAND_ACK after "
                                f"{confirmation} resends{self._unsigned_hint()}")
             confirmation = min(confirmation + 1, 255)
+
+    def sends(self) -> int:
+        """How often a command or parameter request may be sent before the link counts as
+        lost: `command_retries` + 1 on a clean link, more on a lossy one (`sends_needed`, from
+        the packet loss pymavlink counts in the vehicle's sequence numbers; the uplink is
+        assumed to lose what the downlink does, as a radio link does)."""
+        return sends_needed(self.conn.packet_loss() / 100.0, self.command_retries + 1)
 
     def command_ok(self, command: int, *params: float,
                    confirm: Callable[[float], bool] | None = None) -> None:
@@ -515,7 +537,8 @@ class Vehicle:
         """A parameter's value (PARAM_REQUEST_READ, resent on silence like a command);
         LinkLost when no PARAM_VALUE answers (no such parameter, or no parameter protocol)."""
         timeout = timeout or self.command_timeout
-        budget_end = time.monotonic() + (self.command_retries + 1) * timeout
+        sends = self.sends()
+        budget_end = time.monotonic() + sends * timeout
         while time.monotonic() < budget_end:
             self._check_interrupt()
             self.conn.mav.param_request_read_send(self.target_system, self.target_component,
@@ -527,7 +550,7 @@ class Vehicle:
                 if (msg is not None and msg.get_srcSystem() == self.target_system
                         and msg.param_id == name):
                     return msg.param_value
-        raise LinkLost(f"parameter {name}: no PARAM_VALUE after {self.command_retries} "
+        raise LinkLost(f"parameter {name}: no PARAM_VALUE after {sends - 1} "
                        f"resends (not a parameter of this vehicle?){self._unsigned_hint()}")
 
     def set_speed(self, speed: float) -> None:
