@@ -44,6 +44,7 @@ setup(
             'ltl-eval = ltl_parser_node.evaluate:main',
             'ltl-baseline = ltl_parser_node.baseline:main',
             'ltl-annotate = ltl_parser_node.annotate:main',
+            'ltl-average = ltl_parser_node.soup:main',
         ],
     },
 )

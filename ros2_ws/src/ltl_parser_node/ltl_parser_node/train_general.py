@@ -118,8 +118,9 @@ class GeneralTrainer(Trainer):
             raise ValueError(f"targets must be one of {TARGETS}, got {targets!r}")
         self.config, self.targets_kind = config, targets
         seed_everything(config.seed)
-        self.cities, self.city_dev, self.pattern_dev = cities, city_dev, pattern_dev
+        self.cities = cities
         self.tables = {m.name: m.table() for m in maps.values()}
+        self.dev_set = DevSet(cities, city_dev, pattern_dev, self.tables)
         self.matchers = {name: LandmarkMatcher(table) for name, table in self.tables.items()}
         self.city_matchers = [LandmarkMatcher(c.landmark_names()) for c in cities]
         self.train = [Row(ex.utterance, i, ex) for i, rows in enumerate(city_rows) for ex in rows]
@@ -173,28 +174,7 @@ class GeneralTrainer(Trainer):
         return {row.example.formula: 1.0} if wanted <= groundable else {}
 
     def dev_scores(self) -> dict:
-        """Cities: dev goal accuracy and edit distance (averaged over cities); patterns: the
-        share of dev instructions whose top parse fits all their trajectories."""
-        per_city = {}
-        for task, dev in zip(self.cities, self.city_dev):
-            if dev:
-                per_city[task.data.city] = evaluate(self.parser, task.data, dev, task.env)
-        scored = list(per_city.values())
-        goal = sum(r["goal_accuracy"] for r in scored) / max(1, len(scored))
-        edit = sum(r["edit_distance"] for r in scored) / max(1, len(scored))
-        fits = 0
-        self.parser.network.eval()
-        with torch.no_grad():
-            for ex in self.pattern_dev:
-                bound = self.parser.with_landmarks(self.tables[ex.map_name])
-                inp = bound.encode_input(ex.utterance)
-                beam = bound.beam_search(inp, self.config.beam)
-                fits += bool(beam) and pattern_reward(ex, beam[0].postfix,
-                                                      set(inp.text.mentioned)) == 1.0
-        patterns = fits / max(1, len(self.pattern_dev))
-        return {"goal_accuracy": goal, "edit_distance": edit, "patterns_consistent": patterns,
-                "cities": {c: round(r["goal_accuracy"], 4) for c, r in per_city.items()},
-                "score": (goal + patterns) / 2 if self.pattern_dev else goal}
+        return self.dev_set.scores(self.parser, self.config.beam)
 
     def selection_key(self, dev: dict) -> tuple:
         return dev["score"], dev["goal_accuracy"]
@@ -207,11 +187,77 @@ class GeneralTrainer(Trainer):
                    "dev_seed": DEV_SEED, "targets": self.targets_kind,
                    "cities": [c.data.city for c in self.cities],
                    "train_examples": len(self.train),
-                   "dev_examples": sum(map(len, self.city_dev)) + len(self.pattern_dev),
+                   "dev_examples": self.dev_set.size,
                    "dev": self.best, "train_cpu_seconds": round(seconds, 1),
                    "train_wall_seconds": round(wall_seconds, 1),
                    "train_config": asdict(self.config), "history": self.history}
         (out / METRICS_FILE).write_text(json.dumps(metrics, indent=1) + "\n")
+
+
+def load_cities(data_dir: Path, exclude: Sequence[str] = ()) \
+        -> tuple[list[CityTask], list[list[Example]], list[list[Example]]]:
+    """The cities of data_dir (less ``exclude``): each one's task, train rows and dev rows
+    (`split_by_trajectory`, the split every city model used)."""
+    cities, city_rows, city_dev = [], [], []
+    for directory in city_dirs(data_dir):
+        if directory.name in exclude:
+            continue
+        data = load_city_dir(directory)
+        cities.append(CityTask(data, load_environment(str(directory / "landmarks.json"))))
+        train, dev = split_by_trajectory(data.examples, DEV_FRACTION, DEV_SEED)
+        city_rows.append(train)
+        city_dev.append(dev)
+    return cities, city_rows, city_dev
+
+
+def split_patterns(examples: Sequence[PatternExample], max_patterns: int | None = None) \
+        -> tuple[list[PatternExample], list[PatternExample]]:
+    """The first ``max_patterns`` pattern examples as (train, dev): dev is their first
+    PATTERN_DEV_FRACTION."""
+    examples = list(examples[:max_patterns] if max_patterns is not None else examples)
+    n_dev = round(PATTERN_DEV_FRACTION * len(examples))
+    return examples[n_dev:], examples[:n_dev]
+
+
+@dataclass
+class DevSet:
+    """What model selection scores a general parser on, with no label: cities' dev rows and
+    dev pattern instructions with their trajectories (``tables``: each pattern map's
+    landmark names)."""
+
+    cities: list[CityTask]
+    city_dev: list[list[Example]]
+    patterns: list[PatternExample]
+    tables: dict[str, dict]
+
+    @property
+    def size(self) -> int:
+        return sum(map(len, self.city_dev)) + len(self.patterns)
+
+    def scores(self, parser: SemanticParser, beam: int) -> dict:
+        """Cities: dev goal accuracy and edit distance (averaged over cities); patterns: the
+        share of dev instructions whose top parse fits all their trajectories; "score" their
+        mean (the cities' alone without patterns)."""
+        per_city = {}
+        for task, dev in zip(self.cities, self.city_dev):
+            if dev:
+                per_city[task.data.city] = evaluate(parser, task.data, dev, task.env)
+        scored = list(per_city.values())
+        goal = sum(r["goal_accuracy"] for r in scored) / max(1, len(scored))
+        edit = sum(r["edit_distance"] for r in scored) / max(1, len(scored))
+        fits = 0
+        parser.network.eval()
+        with torch.no_grad():
+            for ex in self.patterns:
+                bound = parser.with_landmarks(self.tables[ex.map_name])
+                inp = bound.encode_input(ex.utterance)
+                found = bound.beam_search(inp, beam)
+                fits += bool(found) and pattern_reward(ex, found[0].postfix,
+                                                       set(inp.text.mentioned)) == 1.0
+        patterns = fits / max(1, len(self.patterns))
+        return {"goal_accuracy": goal, "edit_distance": edit, "patterns_consistent": patterns,
+                "cities": {c: round(r["goal_accuracy"], 4) for c, r in per_city.items()},
+                "score": (goal + patterns) / 2 if self.patterns else goal}
 
 
 def train_general(data_dir: Path, patterns_dir: Path | None, out: Path, config: TrainConfig, *,
@@ -224,20 +270,11 @@ def train_general(data_dir: Path, patterns_dir: Path | None, out: Path, config: 
     their dev parts; write it to ``out``."""
     torch.set_num_threads(1)
     started, wall = time.process_time(), time.monotonic()
-    cities, city_rows, city_dev = [], [], []
-    for directory in city_dirs(data_dir):
-        if directory.name in exclude:
-            continue
-        data = load_city_dir(directory)
-        cities.append(CityTask(data, load_environment(str(directory / "landmarks.json"))))
-        train, dev = split_by_trajectory(data.examples, DEV_FRACTION, DEV_SEED)
-        city_rows.append(train)
-        city_dev.append(dev)
+    cities, city_rows, city_dev = load_cities(data_dir, exclude)
     maps, examples = read_patterns(patterns_dir) if patterns_dir is not None else ({}, [])
-    examples = examples[:max_patterns] if max_patterns is not None else examples
-    n_dev = round(PATTERN_DEV_FRACTION * len(examples))
-    trainer = GeneralTrainer(cities, city_rows, city_dev, maps, examples[n_dev:],
-                             examples[:n_dev], config, model_config, targets,
+    pattern_rows, pattern_dev = split_patterns(examples, max_patterns)
+    trainer = GeneralTrainer(cities, city_rows, city_dev, maps, pattern_rows, pattern_dev,
+                             config, model_config, targets,
                              SemanticParser.load(init) if init is not None else None)
     if resume and (out / CHECKPOINT_FILE).is_file():
         trainer.load_checkpoint(out)
