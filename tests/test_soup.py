@@ -49,6 +49,14 @@ def test_the_soup_of_two_saved_parsers_is_their_parameter_mean_and_parses(tmp_pa
     assert mixed.info == {"environment": "helsinki"}
 
 
+def test_the_soup_says_it_was_trained_on_every_runs_cities() -> None:
+    a, b = small_parser(1), small_parser(2)
+    a.info.update(cities=["boston", "austin"], pattern_examples=10)
+    b.info.update(cities=["helsinki", "boston"], pattern_examples=20)
+    assert soup.average([a, b]).info == {"environment": "helsinki",
+                                         "cities": ["boston", "austin", "helsinki"]}
+
+
 def test_weights_are_normalised_and_recorded(tmp_path) -> None:
     a, b = small_parser(1), small_parser(2)
     out = tmp_path / "soup"

@@ -67,10 +67,23 @@ def check_compatible(parsers: Sequence[SemanticParser], names: Sequence[str]) ->
                                  f"{names[0]} for {first.info.get(key)!r}")
 
 
+def merged_info(parsers: Sequence[SemanticParser]) -> dict:
+    """What the soup's config.json says it was trained for: the entries all runs agree on, and
+    for a list entry they differ in (the cities each was trained on) the union, in order."""
+    info = {}
+    for key, value in parsers[0].info.items():
+        values = [p.info.get(key) for p in parsers]
+        if all(v == value for v in values):
+            info[key] = value
+        elif all(isinstance(v, list) for v in values):
+            info[key] = list(dict.fromkeys(item for v in values for item in v))
+    return info
+
+
 def average(parsers: Sequence[SemanticParser], weights: Sequence[float] | None = None,
             names: Sequence[str] | None = None) -> SemanticParser:
     """The parser whose every parameter is the weighted mean of the parsers' (weights
-    positive, normalised to sum 1; uniform by default). Its info keeps what all agree on."""
+    positive, normalised to sum 1; uniform by default), its info `merged_info`."""
     if not parsers:
         raise ValueError("nothing to average: give at least one run")
     names = list(names or (f"run {k}" for k in range(len(parsers))))
@@ -89,9 +102,7 @@ def average(parsers: Sequence[SemanticParser], weights: Sequence[float] | None =
             raise ValueError(f"tensor {key!r} is not a float and differs between runs")
         else:
             mean[key] = first.clone()
-    info = {k: v for k, v in parsers[0].info.items()
-            if all(p.info.get(k, object()) == v for p in parsers[1:])}
-    soup = SemanticParser(parsers[0].vocab, parsers[0].config, info=info)
+    soup = SemanticParser(parsers[0].vocab, parsers[0].config, info=merged_info(parsers))
     soup.network.load_state_dict(mean)
     soup.network.eval()
     return soup
