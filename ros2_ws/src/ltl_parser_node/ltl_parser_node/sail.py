@@ -40,8 +40,9 @@ import re
 import sys
 import time
 from dataclasses import asdict, dataclass
+from functools import cached_property
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 import torch
@@ -50,7 +51,8 @@ from tqdm import tqdm
 from ltl_planner_node import ltl
 from ltl_planner_node.planner import PlanningError, plan, plan_ends
 from ltl_parser_node.metrics import edit_distance, landmark_precision_recall
-from ltl_parser_node.model import Candidate, Ensemble, ModelConfig, SemanticParser, Vocabulary
+from ltl_parser_node.model import Candidate, EncodedInput, Ensemble, ModelConfig, SemanticParser, \
+    Vocabulary
 from ltl_parser_node.sail_data import MAP_NAMES, Instruction, Paragraph, SailData, load_map_data
 from ltl_parser_node.text import words
 from ltl_parser_node.train import METRICS_FILE, TrainConfig, Trainer, fit_and_save, \
@@ -246,6 +248,85 @@ def proposals(instruction: Instruction, labels: Sequence[frozenset[str]],
     return [p for p in out if len(p.split()) <= max_tokens]
 
 
+RENAMED_WORDS = {
+    "floor": {"blue": ("blue",), "brick": ("brick", "red"),
+              "concrete": ("concrete", "cement", "grey", "gray", "bare", "plain"),
+              "flower": ("flowered", "flower", "flowers", "pink", "rose", "roses"),
+              "grass": ("green", "grass", "grassy"), "gravel": ("black", "gravel"),
+              "wood": ("wood", "wooden"), "yellow": ("yellow", "octagon", "octagons")},
+    "wall": {"butterfly": ("butterfly", "butterflies"), "fish": ("fish",),
+             "tower": ("tower", "towers", "eiffel")},
+    "item": {"hatrack": ("hatrack", "hat", "rack")}}
+"""The words a sentence names a floor, wall picture or item by, the first one written for it
+(`Renaming.sentence`); an item is otherwise named by its name (or its plural) alone, as the
+landmark reader reads it (`spoken_names`). A run of
+words naming one thing ("red brick", "eiffel tower", "hat rack") is written as one word."""
+UNSURE_WORDS = frozenset({"stone", "rock", "brown", "dark", "honeycomb", "stool", "bench",
+                          "couch", "coat", "aesal"})
+"""Words naming one of several floors ("stone": gravel or concrete; "brown": wood or brick) or an
+item by a word the landmark reader does not take as its name ("bench", "stool"): a sentence
+with one is never renamed, since its renamed copy would still name the old thing."""
+RENAMED_PREFIXES = {"floor": ("at_floor_", "at_facing_"), "wall": ("at_wall_", "at_facing_"),
+                    "item": ("at_object_", ITEM_VIEW)}
+"""The propositions that name a floor, wall picture or item (`osm_map_server.sail`)."""
+
+
+@dataclass(frozen=True)
+class Renaming:
+    """A consistent renaming of a map's floors, wall pictures and items: a permutation within
+    each kind, applied alike to a sentence's words for them and to the propositions of the map
+    its trace, reward and plans see. A model trained on renamed copies cannot learn which floor
+    or item lies where on the training maps, only to read it from the sentence: on the unseen
+    map, what stood at a place on a training map means nothing. A renamed map is the old one
+    with its propositions renamed, so a formula's reward on the renamed copy is the reward of
+    its renaming back (`inverse`) on the example: training renames only what the network
+    reads and writes (`SailTrainer.view`)."""
+
+    names: dict[str, dict[str, str]]  # kind -> {old name: new name}
+
+    @classmethod
+    def draw(cls, kinds: dict[str, Sequence[str]], rng: np.random.Generator) -> "Renaming":
+        """A uniformly random permutation of each kind's names."""
+        return cls({kind: dict(zip(names, rng.permutation(list(names)).tolist()))
+                    for kind, names in kinds.items()})
+
+    @property
+    def inverse(self) -> "Renaming":
+        return Renaming({kind: {new: old for old, new in names.items()}
+                         for kind, names in self.names.items()})
+
+    @cached_property
+    def propositions(self) -> dict[str, str]:
+        """{proposition: renamed proposition} of every proposition that names something."""
+        return {prefix + old: prefix + new for kind, names in self.names.items()
+                for prefix in RENAMED_PREFIXES[kind] for old, new in names.items()}
+
+    def formula(self, postfix: str) -> str:
+        return " ".join(self.propositions.get(t, t) for t in postfix.split())
+
+    def sentence(self, text: str) -> str | None:
+        """The sentence with each word for a floor, wall picture or item replaced by the first
+        word for its new name (a run of words for one thing by one word); None when a word is
+        `UNSURE_WORDS`."""
+        renamed = {word: (kind, old) for kind, names in RENAMED_WORDS.items()
+                   for old, said in names.items() for word in said}
+        renamed.update({form: ("item", name) for name in self.names.get("item", ())
+                        for form in (name, name + "s")})
+        out: list[str] = []
+        last = None
+        for word in words(text):
+            if word in UNSURE_WORDS:
+                return None
+            named = renamed.get(word)
+            if named is None or named[1] not in self.names.get(named[0], {}):
+                out.append(word)
+            elif named != last:
+                new = self.names[named[0]][named[1]]
+                out.append(RENAMED_WORDS.get(named[0], {}).get(new, (new,))[0])
+            last = named
+        return " ".join(out)
+
+
 class SailTrainer(Trainer):
     """`train.Trainer` on SAIL sentences of several maps: one vocabulary of pose propositions
     for all maps, the SAIL reward, proposals from each trace, dev scores by planning."""
@@ -271,6 +352,29 @@ class SailTrainer(Trainer):
         self.history: list[dict] = []
         self.best: dict | None = None
         self.best_state: dict | None = None
+        maps = [w.env.sail for w in walkers.values()]
+        self.kinds = {"floor": sorted({f for m in maps for f in m.floors}),
+                      "wall": sorted({w for m in maps for w in m.walls}),
+                      "item": sorted({i for m in maps for i in m.objects})}
+        self.renaming_rng = np.random.default_rng([config.seed, 1])
+
+    def view(self, index: int) -> tuple[EncodedInput, Callable[[str], str],
+                                        Callable[[str], str]]:
+        """With probability `TrainConfig.rename`, the example as a random `Renaming` of its map
+        reads (unless its sentence cannot be renamed surely: `Renaming.sentence`, or the landmark
+        reader does not find the renamed items where it found the old ones)."""
+        same = super().view(index)
+        if self.config.rename <= 0.0 or self.renaming_rng.random() >= self.config.rename:
+            return same
+        renaming = Renaming.draw(self.kinds, self.renaming_rng)
+        text = renaming.sentence(self.train[index].utterance)
+        if text is None:
+            return same
+        inp = self.parser.encode_input(text)
+        if list(inp.text.mentioned) != [renaming.propositions.get(p, p)
+                                        for p in self.inputs[index].text.mentioned]:
+            return same
+        return inp, renaming.formula, renaming.inverse.formula
 
     def dev_scores(self) -> dict:
         """Dev goal accuracy (position and pose) by planning each sentence's top parse."""

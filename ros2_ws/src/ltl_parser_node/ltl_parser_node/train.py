@@ -77,6 +77,7 @@ class TrainConfig:
     max_minutes: float = 9.0
     word_dropout: float = 0.0
     memory_size: int = 0  # rewarded formulas remembered per example (the best); 0: all
+    rename: float = 0.0  # SAIL: share of examples read renamed each time (`sail.Renaming`)
 
 
 @dataclass
@@ -193,6 +194,10 @@ def proposals(mentioned: Sequence[str], max_tokens: int) -> list[str]:
     return [p for p in out if len(p.split()) <= max_tokens]
 
 
+def _same(postfix: str) -> str:
+    return postfix
+
+
 def seed_everything(seed: int) -> None:
     random.seed(seed)
     np.random.seed(seed)
@@ -231,15 +236,15 @@ class Trainer:
     def example_loss(self, index: int) -> tuple[torch.Tensor | None, bool, bool]:
         """Loss for one example, whether its best beam candidate is rewarded, and whether any
         candidate is."""
-        inp, net = self.inputs[index], self.parser.network
+        (inp, to_view, from_view), net = self.view(index), self.parser.network
         net.eval()
         with torch.no_grad():
             beam = self.parser.beam_search(inp, self.config.beam, self.config.epsilon, self.rng)
-        postfixes = [c.postfix for c in beam]
+        postfixes = [from_view(c.postfix) for c in beam]
         if "proposals" in self.config.signals:
             postfixes += self.proposed[index]
         rewards = {p: self.reward(index, p) for p in postfixes}
-        best_rewarded = bool(beam) and rewards[beam[0].postfix] > 0
+        best_rewarded = bool(beam) and rewards[postfixes[0]] > 0
         found = {p: r for p, r in rewards.items() if r > 0}
         found.update(self.targets(index))
         if self.config.memory:
@@ -255,10 +260,18 @@ class Trainer:
         net.train()
         postfixes = sorted(found)
         log_p = self.parser.sequence_log_probs(self._dropped(inp),
-                                               [self.parser.token_ids(p, inp) for p in postfixes])
+                                               [self.parser.token_ids(to_view(p), inp)
+                                                for p in postfixes])
         log_r = torch.tensor([math.log(found[p]) for p in postfixes])
         weights = torch.softmax(self.config.beta * log_p.detach() + log_r, dim=0)
         return -(weights * log_p).sum(), best_rewarded, True
+
+    def view(self, index: int) -> tuple[EncodedInput, Callable[[str], str],
+                                        Callable[[str], str]]:
+        """How the network reads example ``index`` this time: the input, and the maps of a
+        formula to and from the names that input uses (rewards, proposals and memory keep the
+        example's own names). Here always the example itself (`sail.SailTrainer` renames)."""
+        return self.inputs[index], _same, _same
 
     def reward(self, index: int, postfix: str) -> float:
         """The weak-signal reward of a formula for training example ``index``."""
@@ -444,17 +457,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--max-minutes", type=float)
     ap.add_argument("--word-dropout", type=float,
                     help="share of words read as the unknown word in training (default 0)")
+    ap.add_argument("--rename", type=float,
+                    help="with --sail: share of sentences read with their map's floors, walls "
+                         "and items consistently renamed (sail.Renaming; default "
+                         "sail.SAIL_TRAINING's)")
     args = ap.parse_args(argv)
     if args.sail is None and (args.landmarks is None or args.tsv is None):
         ap.error("give --landmarks and --tsv, or --sail SAIL_DIR --test-map MAP")
     if args.sail is not None and (args.test_map is None or args.landmarks or args.tsv):
         ap.error("--sail takes --test-map MAP (and no --landmarks/--tsv)")
+    if args.rename is not None and (args.sail is None or not 0.0 <= args.rename <= 1.0):
+        ap.error("--rename takes a share from 0 to 1, and --sail")
     if args.sail is not None:
         from ltl_parser_node.sail import SAIL_TRAINING as base, train_fold
     else:
         base = TrainConfig()
     given = {"epochs": args.epochs, "beta": args.beta, "epsilon": args.epsilon,
-             "max_minutes": args.max_minutes, "word_dropout": args.word_dropout}
+             "max_minutes": args.max_minutes, "word_dropout": args.word_dropout,
+             "rename": args.rename}
     config = replace(base, seed=args.seed, memory=not args.no_memory,
                      signals=tuple(s for s in args.signals.split(",") if s) if args.sail is None
                      else base.signals, **{k: v for k, v in given.items() if v is not None})
