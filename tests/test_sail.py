@@ -15,7 +15,7 @@ import torch
 
 from ltl_planner_node import ltl
 from ltl_planner_node.planner import plan
-from ltl_parser_node import evaluate, sail
+from ltl_parser_node import evaluate, sail, train
 from ltl_parser_node.model import Ensemble, ModelConfig, SemanticParser, Vocabulary, meaning, \
     member_dirs
 from ltl_parser_node.sail_data import MAP_NAMES, Instruction, load_map_data, read_settrc
@@ -125,6 +125,77 @@ def test_the_weak_reward_of_go_forward_to_the_hatrack(grid):
     assert rewarder(0, example, "at_object_sofa F", {"at_object_sofa"}) == 0.0  # elsewhere
     assert rewarder(0, example, "at_heading_left F", named) == 0.0  # the follower never turned
 
+
+def rotation(env) -> sail.Renaming:
+    """The renaming that gives every floor, wall picture and item the next name of its kind:
+    nothing keeps its name."""
+    kinds = {"floor": env.sail.floors, "wall": env.sail.walls, "item": env.sail.objects}
+    return sail.Renaming({kind: dict(zip(names, names[1:] + names[:1]))
+                          for kind, names in kinds.items()})
+
+
+def test_a_renaming_renames_a_sentence_and_its_map_alike(grid):
+    """A consistent renaming: the sentence's words for floors, wall pictures and items and the
+    map's propositions are permuted alike. On the renamed copy of the real grid map (halls and
+    items renamed) every pose sees what it saw, renamed, so the follower's trace satisfies the
+    renamed formula and the renamed sentence names the renamed items."""
+    renaming = rotation(grid)  # brick -> concrete, hatrack -> lamp, tower -> butterfly, ...
+    text = "go forward along the red brick hall to the hat rack, past the eiffel tower pictures"
+    assert renaming.sentence(text) == \
+        "go forward along the concrete hall to the lamp past the butterfly pictures"
+    assert renaming.sentence("walk past the chairs on the blue floor") == \
+        "walk past the easel on the brick floor"
+    assert renaming.sentence("go to the stool") is None  # not a name the landmark reader takes
+    assert renaming.sentence("follow the stone hall") is None  # gravel or concrete
+    item, floor, wall = (renaming.names[k] for k in ("item", "floor", "wall"))
+    renamed_map = replace(grid.sail, items={n: item.get(i, i) for n, i in grid.sail.items.items()},
+                          halls={k: replace(h, floor=floor[h.floor], wall=wall[h.wall])
+                                 for k, h in grid.sail.halls.items()})
+    for pose in grid.poses:
+        assert pose_propositions(renamed_map, pose) == {
+            renaming.propositions.get(p, p) for p in pose_propositions(grid.sail, pose)}
+    ins = Instruction("go forward to the hatrack", (Pose(1, 6, 0), Pose(1, 5, 0)), ("FORWARD",))
+    trace = [{renaming.propositions.get(p, p) for p in props}
+             for props in sail.Walker(grid).labels(ins)]
+    assert ltl.accepts(ltl.parse_postfix("at_object_lamp F"), trace)
+    assert "at_object_hatrack" in trace[0]  # the easel the walk starts at, renamed
+    assert not ltl.accepts(ltl.parse_postfix("at_object_hatrack at_steps_1 & F"), trace)
+    assert renaming.formula("at_object_hatrack at_facing_brick & F") == \
+        "at_object_lamp at_facing_concrete & F"
+    assert renaming.inverse.formula("at_object_lamp at_facing_concrete & F") == \
+        "at_object_hatrack at_facing_brick & F"
+
+
+def test_training_reads_renamed_copies_rewarded_as_the_example(grid):
+    """With `TrainConfig.rename` the network reads the sentence renamed and writes the renamed
+    map's propositions; the reward is the example's own, of the formula renamed back. Off
+    (the default), training reads the example itself."""
+    ins = Instruction("go forward to the hatrack", (Pose(1, 6, 0), Pose(1, 5, 0)), ("FORWARD",))
+    example = sail.SailExample(ins.text, "grid", ins)
+    walkers = {"grid": sail.Walker(grid)}
+    plain = sail.SailTrainer(walkers, [example], [], replace(sail.SAIL_TRAINING, epochs=1))
+    assert plain.config.rename == 0.0 and plain.view(0)[0] is plain.inputs[0]
+    trainer = sail.SailTrainer(walkers, [example], [],
+                               replace(sail.SAIL_TRAINING, epochs=1, rename=1.0))
+    renamed = set()
+    for _ in range(20):
+        inp, to_view, from_view = trainer.view(0)
+        item = to_view("at_object_hatrack")
+        assert inp.text.mentioned == [item] and from_view(item) == "at_object_hatrack"
+        assert trainer.reward(0, from_view(f"{item} F")) == 1.0
+        renamed.add(item)
+    assert len(renamed) > 2  # random permutations, not one fixed renaming
+    loss, _, rewarded = trainer.example_loss(0)
+    assert rewarded and loss is not None and torch.isfinite(loss)
+
+
+
+@pytest.mark.parametrize("argv", [["--landmarks", "l.json", "--tsv", "t.tsv", "--rename", "0.5"],
+                                  ["--sail", "sail", "--test-map", "grid", "--rename", "1.5"]])
+def test_ltl_train_takes_rename_as_a_share_for_sail_only(argv, tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        train.main([*argv, "--out", str(tmp_path / "out")])
+    assert exit_.value.code == 2 and "--rename takes a share from 0 to 1" in capsys.readouterr().err
 
 def test_a_sentence_executes_the_best_reading_that_names_only_what_it_names(grid):
     """"turn around to face the hatrack": seeing the sofa down the hall names the sofa, which
