@@ -87,7 +87,9 @@ epochs, so 30 epochs fit the cap with room for a slower machine; the best dev ep
 Word dropout (a tenth of the words read as the unknown word, never a landmark name) is for the
 unseen map: the test map's sentences use words and phrasings the two training maps' writers did
 not, and a parser that must read past a missing word leans less on any one (tried on the jelly
-fold against its kept model: single sentences 68.17% -> 70.05%, paragraphs 31.67% -> 35.83%)."""
+fold against its kept model: single sentences 68.17% -> 70.05%, paragraphs 31.67% -> 35.83%).
+Consistent renaming (`rename`, `Renaming`) stays off: at 0.5 the folds' member 0 gained one of
+676 dev sentences (and 9 of 140 dev paragraphs, which the test maps did not confirm)."""
 SAIL_MODEL = ModelConfig(encoder_state=60, decoder_hidden=100)
 """The SAIL folds' sizes: twice the paper's encoder state and decoder hidden layer (route
 sentences are longer and name more than the OSM ones); on the grid fold's dev split this lifted
