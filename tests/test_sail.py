@@ -216,6 +216,29 @@ def test_a_sentence_executes_the_best_reading_that_names_only_what_it_names(grid
     assert poses[0] == start and poses[-1] == Pose(1, 6, 0)  # two turns, no step
 
 
+def test_a_formula_naming_a_floor_or_step_count_the_sentence_does_not_say_is_skipped(grid):
+    """"turn right" read as facing the wood floor (what stood there on a training map) and "go
+    to the end of the hall" read as two steps: with the kind checked, the next reading is
+    executed; unchecked (the old rule), the first."""
+    walker, start = sail.Walker(grid), Pose(1, 6, 180)
+    floors, steps = (replace(sail.SENTENCE_BY_SENTENCE, unnamed_kinds=(kind,))
+                     for kind in sail.NAMING_KINDS)
+    for text, misread, read, checked in [
+            ("turn right", "at_facing_wood F", "at_heading_right F", floors),
+            ("go to the end of the hall", "at_steps_2 F", "at_hall_end F", steps)]:
+        parser = NBestParser({text: [(misread, -0.1), (read, -0.2)]})
+        assert sail.execute(parser, walker, start, text, checked)[0] == read
+        assert sail.execute(parser, walker, start, text, sail.SENTENCE_BY_SENTENCE)[0] == misread
+    assert sail.said("walk two blocks down the stone hall to the fish", sail.NAMING_KINDS) == {
+        "at_steps_2", "at_floor_gravel", "at_facing_gravel", "at_floor_concrete",
+        "at_facing_concrete", "at_wall_fish", "at_facing_fish"}
+    assert sail.said("go forward a segment, then once more", ("steps",)) == {"at_steps_1"}
+    assert sail.said("take the third right", ("steps",)) == {"at_steps_3"}
+    assert sail.said("go to the next intersection", sail.NAMING_KINDS) == set()
+    with pytest.raises(ValueError, match="unnamed_kinds"):
+        replace(sail.SENTENCE_BY_SENTENCE, unnamed_kinds=("items",))
+
+
 class NBestParser:
     """A parser double: each sentence's n-best (postfix, log-probability), best first, and the
     landmarks a sentence names."""
@@ -552,9 +575,13 @@ def test_ltl_eval_sail_dev_scores_each_fold_on_its_training_maps_dev_paragraphs(
     corpus = small_corpus(sail_dir, tmp_path / "sail", 12)
     out = tmp_path / "dev.json"
     assert evaluate.main(["--sail", str(corpus), "--model", str(models), "--split", "dev",
-                          "--json", str(out)]) == 0
-    assert "the dev paragraphs of each fold's training maps" in capsys.readouterr().out
+                          "--json", str(out), "--unnamed-kinds", "steps"]) == 0
+    printed = capsys.readouterr().out
+    assert "the dev paragraphs of each fold's training maps" in printed
+    assert "steps named only as said" in printed
     figures = json.loads(out.read_text())
+    assert [figures["execution"][k]["unnamed_kinds"] for k in ("single", "multi")] == \
+        [["steps"], ["steps"]]
     assert figures["split"] == "dev" and figures["multi"]["n"] == 6
     assert [f["multi"]["n"] for f in figures["folds"].values()] == [2, 2, 2]
     _, dev = sail.split_paragraphs(load_map_data(corpus, "jelly")[1].paragraphs)
@@ -562,6 +589,8 @@ def test_ltl_eval_sail_dev_scores_each_fold_on_its_training_maps_dev_paragraphs(
         == [p.id for p in dev]
     with pytest.raises(SystemExit):
         evaluate.main(["--sail", str(corpus), "--model", str(models), "--split", "train"])
+    with pytest.raises(SystemExit):
+        evaluate.main(["--model", str(models), "--unnamed-kinds", "steps"])
 
 
 def test_ltl_eval_sail_refuses_a_fold_model_that_saw_its_test_map(sail_dir, tmp_path, capsys):

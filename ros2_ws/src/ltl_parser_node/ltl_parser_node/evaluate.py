@@ -5,7 +5,7 @@
     ltl-eval --all DATA_DIR (--model MODELS_DIR | --baseline) [--json OUT] [--split ...]
     ltl-eval --all DATA_DIR --model LOO_DIR --leave-one-out [--compare MODELS_DIR] --split dev
     ltl-eval --patterns CSV --env ENV [--model DIR] [--json OUT [--rows]]
-    ltl-eval --sail SAIL_DIR --model MODELS_DIR [--json OUT] [--split dev]
+    ltl-eval --sail SAIL_DIR --model MODELS_DIR [--json OUT] [--split dev] [--unnamed-kinds K..]
              (Tables II and III on the test maps, or on the folds' dev paragraphs: ``sail``)
 
 ``--last-mention`` in place of a model scores the untrained reference that takes the landmark
@@ -39,7 +39,7 @@ import argparse
 import json
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from pathlib import Path
 from typing import Sequence
@@ -434,9 +434,13 @@ def run_patterns(csv_path: Path, environment: str, model: Path | None,
 def _run(args: argparse.Namespace) -> dict:
     """The figures ``main`` asked for, printed, as the JSON payload."""
     if args.sail is not None:
-        from ltl_parser_node.sail import evaluate_sail, format_tables
+        from ltl_parser_node.sail import PARAGRAPH_EXECUTION, SINGLE_EXECUTION, evaluate_sail, \
+            format_tables
+        kinds = {} if args.unnamed_kinds is None else {"unnamed_kinds": tuple(args.unnamed_kinds)}
         payload = evaluate_sail(args.sail, args.model,
-                                split="dev" if args.split == "dev" else "test")
+                                split="dev" if args.split == "dev" else "test",
+                                single=replace(SINGLE_EXECUTION, **kinds),
+                                multi=replace(PARAGRAPH_EXECUTION, **kinds))
         print(format_tables(payload))
         return payload
     if args.patterns is not None:
@@ -494,6 +498,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                     help="the SAIL benchmark (Tables II and III, 3 folds): --model is the "
                          "folder holding sail-grid, sail-jelly, sail-l")
     ap.add_argument("--json", type=Path, metavar="OUT", help="write the figures as JSON")
+    from ltl_parser_node.sail import NAMING_KINDS
+    ap.add_argument("--unnamed-kinds", nargs="*", choices=NAMING_KINDS, metavar="KIND",
+                    help="with --sail: what else a formula may name only as its sentence does, "
+                         f"besides items and numbered positions ({', '.join(NAMING_KINDS)}; "
+                         "none given: only those; default: the kept executions' own)")
     ap.add_argument("--split", choices=SPLITS, default="all",
                     help="all rows, or the train / dev part of the fixed split by trajectory "
                          "(with --sail: dev scores each fold on its training maps' dev "
@@ -507,8 +516,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.sail is not None and (args.model is None or args.all or args.landmarks or args.tsv
                                   or args.patterns or args.split == "train"):
-        ap.error("--sail SAIL_DIR takes --model MODELS_DIR and --split dev (the folds' dev "
-                 "paragraphs) only")
+        ap.error("--sail SAIL_DIR takes --model MODELS_DIR, --split dev (the folds' dev "
+                 "paragraphs) and --unnamed-kinds only")
+    if args.sail is None and args.unnamed_kinds is not None:
+        ap.error("--unnamed-kinds is a SAIL execution setting: it takes --sail SAIL_DIR")
     torch.set_num_threads(1)  # one row at a time: extra threads only contend (2 shared cores)
     if args.patterns is None and args.sail is None:
         if not (args.model or args.baseline or args.last_mention):

@@ -16,8 +16,9 @@ Evaluation (``ltl-eval --sail DIR --model DIR``; each fold's model never saw its
 ``--split dev`` scores each fold on its training maps' dev paragraphs instead). A fold's model
 may be a `model.Ensemble` of members trained with different seeds (`model.MEMBER_PREFIX`). A
 sentence is read as the formulas of its n-best that name no item or numbered position the
-sentence does not name (`unnamed`; an item seen down the hall counts as naming it), each with
-its plans; how many, and how parse score and plan cost combine, is an `Execution`, chosen on
+sentence does not name (`unnamed`; an item seen down the hall counts as naming it; floors, wall
+pictures and step counts too under `Execution.unnamed_kinds`, off: it lost dev sentences), each
+with its plans; how many, and how parse score and plan cost combine, is an `Execution`, chosen on
 the dev paragraphs:
 
 - single sentences (`SINGLE_EXECUTION`): goal accuracy, the share whose best reading's plan
@@ -57,7 +58,8 @@ from ltl_parser_node.sail_data import MAP_NAMES, Instruction, Paragraph, SailDat
 from ltl_parser_node.text import words
 from ltl_parser_node.train import METRICS_FILE, TrainConfig, Trainer, fit_and_save, \
     seed_everything
-from osm_map_server.sail import HEADINGS, RELATIVE_HEADINGS, Pose, SailEnvironment, spoken_names
+from osm_map_server.sail import HEADINGS, MAX_STEPS, NUMBER_WORDS, RELATIVE_HEADINGS, Pose, \
+    SailEnvironment, spoken_names
 
 PLAN_EXPANSIONS = 20_000
 MAX_FORMULAS = 20
@@ -263,14 +265,68 @@ RENAMED_WORDS = {
 (`Renaming.sentence`); an item is otherwise named by its name (or its plural) alone, as the
 landmark reader reads it (`spoken_names`). A run of
 words naming one thing ("red brick", "eiffel tower", "hat rack") is written as one word."""
-UNSURE_WORDS = frozenset({"stone", "rock", "brown", "dark", "honeycomb", "stool", "bench",
-                          "couch", "coat", "aesal"})
-"""Words naming one of several floors ("stone": gravel or concrete; "brown": wood or brick) or an
-item by a word the landmark reader does not take as its name ("bench", "stool"): a sentence
-with one is never renamed, since its renamed copy would still name the old thing."""
+UNSURE_FLOORS = {"stone": ("gravel", "concrete"), "rock": ("gravel", "concrete"),
+                 "brown": ("wood", "brick"), "dark": ("gravel", "wood", "brick"),
+                 "honeycomb": ("yellow",)}
+"""The floors a word naming one of several floors may mean (`said`)."""
+UNSURE_WORDS = frozenset(UNSURE_FLOORS) | {"stool", "bench", "couch", "coat", "aesal"}
+"""Words naming one of several floors (`UNSURE_FLOORS`) or an item by a word the landmark reader
+does not take as its name ("bench", "stool"): a sentence with one is never renamed, since its
+renamed copy would still name the old thing."""
 RENAMED_PREFIXES = {"floor": ("at_floor_", "at_facing_"), "wall": ("at_wall_", "at_facing_"),
                     "item": ("at_object_", ITEM_VIEW)}
 """The propositions that name a floor, wall picture or item (`osm_map_server.sail`)."""
+
+ORDINAL_WORDS = ("zeroth", "first", "second", "third", "fourth", "fifth", "sixth", "seventh")
+TIMES_WORDS = ("", "once", "twice", "thrice")
+COUNTED_UNITS = frozenset({"block", "segment", "step", "space", "square"})
+"""Units "a"/"an" counts one of ("a block", "a segment"). "The next intersection" names no
+count: how far it lies depends on the map (a hall may pass nodes that are no intersection),
+which `at_intersection` grounds, not `at_steps_1`."""
+NAMING_KINDS = ("floors_walls", "steps")
+"""What else execution may require a formula to name only as its sentence does
+(`Execution.unnamed_kinds`), besides items and numbered positions (always): floor patterns and
+wall pictures (`at_floor_*`, `at_wall_*`, `at_facing_*`), straight step counts (`at_steps_<n>`)."""
+
+
+def step_words(n: int) -> set[str]:
+    """The words that say the count n: "two", "2", "second", "2nd", "twice"."""
+    said = {NUMBER_WORDS[n], str(n), ORDINAL_WORDS[n],
+            f"{n}{ {1: 'st', 2: 'nd', 3: 'rd'}.get(n, 'th')}"}
+    return said | ({TIMES_WORDS[n]} if n < len(TIMES_WORDS) else set())
+
+
+def checked(kinds: Sequence[str]) -> frozenset[str]:
+    """The propositions of the `NAMING_KINDS` given that a formula may use only as said."""
+    out: set[str] = set()
+    if "floors_walls" in kinds:
+        out |= {prefix + name for kind in ("floor", "wall") for prefix in RENAMED_PREFIXES[kind]
+                for name in RENAMED_WORDS[kind]}
+    if "steps" in kinds:
+        out |= {f"at_steps_{n}" for n in range(1, MAX_STEPS + 1)}
+    return frozenset(out)
+
+
+def said(text: str, kinds: Sequence[str]) -> set[str]:
+    """The propositions of `checked(kinds)` the sentence names: a floor or wall by a word of
+    `RENAMED_WORDS` (an `UNSURE_FLOORS` word naming each floor it may mean), a step count by its
+    number word, digit, ordinal or "once"/"twice"/"thrice", 1 also by "a"/"an" before a
+    `COUNTED_UNITS` word."""
+    spoken = words(text)
+    present = set(spoken)
+    out: set[str] = set()
+    if "floors_walls" in kinds:
+        for kind in ("floor", "wall"):
+            for name, forms in RENAMED_WORDS[kind].items():
+                if present.intersection(forms) or any(
+                        name in UNSURE_FLOORS.get(w, ()) for w in present):
+                    out |= {prefix + name for prefix in RENAMED_PREFIXES[kind]}
+    if "steps" in kinds:
+        out |= {f"at_steps_{n}" for n in range(1, MAX_STEPS + 1) if present & step_words(n)}
+        if any(a in ("a", "an") and b.removesuffix("s") in COUNTED_UNITS
+               for a, b in zip(spoken, spoken[1:])):
+            out.add("at_steps_1")
+    return out
 
 
 @dataclass(frozen=True)
@@ -472,6 +528,7 @@ class Execution:
     read_start_heading: bool = False
     consensus: str | None = None
     temperature: float = 1.0
+    unnamed_kinds: tuple[str, ...] = ()  # `NAMING_KINDS` a formula too must name only as said
 
     def __post_init__(self):
         if min(self.formulas, self.ends, self.beam) < 1 or not 0 <= self.cost_weight < math.inf:
@@ -480,6 +537,8 @@ class Execution:
         if self.consensus not in (None, *CONSENSUS) or not 0 < self.temperature < math.inf:
             raise ValueError(f"{self}: consensus must be None or one of "
                              f"{', '.join(CONSENSUS)}, temperature a finite number > 0")
+        if not set(self.unnamed_kinds) <= set(NAMING_KINDS):
+            raise ValueError(f"{self}: unnamed_kinds must be among {', '.join(NAMING_KINDS)}")
 
     def end_of(self, pose: Pose) -> Pose | tuple[int, int]:
         """What readings agree on under `consensus`: the end intersection, or the end pose."""
@@ -514,7 +573,10 @@ single-sentence goal accuracy (81.07% at 0, 80.03-80.33% at 0.25, 74.4% at 2) an
 or end poses change nothing at weight 0 (`scripts/sail_execution_sweep.py`). No `consensus`
 either (``--consensus``, the two-member ensembles): by end pose at temperature 1 it gained one
 dev sentence (81.95% -> 82.10%, any of 5, 10, 20 formulas), by end intersection none at
-temperature 0.5 or 1 and it lost 3-4 at 2; the n-best is too peaked for pooling to matter."""
+temperature 0.5 or 1 and it lost 3-4 at 2; the n-best is too peaked for pooling to matter. No
+`unnamed_kinds` (``ltl-eval --unnamed-kinds``): holding floors and walls to the sentence lost 9
+dev sentences (554 -> 545), step counts 12 (-> 542), both 25 (-> 529); the dev sentences lie on
+the training maps, where a remembered floor is right, and a bare "go down" means one step."""
 PARAGRAPH_EXECUTION = Execution(formulas=20, ends=1, beam=4, cost_weight=0.25,
                                 read_start_heading=True)
 """Paragraphs: the best of the sweep's settings on the folds' dev paragraphs (140: 47.86%
@@ -524,7 +586,8 @@ n-best formula, its cheapest plan, a beam of 4 poses, a quarter of a log-probabi
 segment walked. Pooling a beam pose's readings (`consensus`, ``--consensus``, the two-member
 ensembles) lost dev paragraphs at temperature 0.5 and 1 (42.14-43.57% against 45.71%) and won
 one at best at 2 (46.43%, by end pose, 20 formulas; that setting lost 17 of the 700 test
-paragraphs), so a pose keeps its best reading's score."""
+paragraphs), so a pose keeps its best reading's score. `unnamed_kinds` gained dev paragraphs (64 of 140 ->
+65 floors and walls, 70 steps, 72 both) but lost single sentences, so it stays off here too."""
 
 
 @dataclass(frozen=True)
@@ -549,32 +612,38 @@ class Follower:
     def __init__(self, parser: SemanticParser | Ensemble, walker: Walker):
         self.parser, self.walker = parser, walker
         self.named = frozenset(p for p, names in parser.vocab.landmarks.items() if names)
-        self._candidates: dict[str, tuple[list[Candidate], str | None, str | None]] = {}
-        self._readings: dict[tuple[Pose, str], list[Reading]] = {}
+        self._candidates: dict[tuple[str, tuple[str, ...]],
+                               tuple[list[Candidate], str | None, str | None]] = {}
+        self._readings: dict[tuple[Pose, str, tuple[str, ...]], list[Reading]] = {}
 
-    def candidates(self, text: str) -> tuple[list[Candidate], str | None, str | None]:
-        """(the n-best formulas that name only what the sentence names, best first; the top
-        formula of the whole n-best, shown when none can be executed; the parse error)."""
-        found = self._candidates.get(text)
+    def candidates(self, text: str, kinds: Sequence[str] = ()
+                   ) -> tuple[list[Candidate], str | None, str | None]:
+        """(the n-best formulas that name only what the sentence names, items and numbered
+        positions and those of the `NAMING_KINDS` in `kinds` (`checked`, `said`), best first;
+        the top formula of the whole n-best, shown when none can be executed; the parse
+        error)."""
+        key = (text, tuple(sorted(kinds)))
+        found = self._candidates.get(key)
         if found is None:
             try:
                 ranked = self.parser.parse(text)
-                mentioned = set(self.parser.mentions(text))
+                mentioned = set(self.parser.mentions(text)) | said(text, kinds)
                 error = None
             except Exception as exc:  # a parser error is that sentence's failure, not the run's
                 ranked, mentioned, error = [], set(), f"parse: {exc}"
+            named = self.named | checked(kinds)
             kept = [c for c in ranked if not unnamed(
-                ltl.propositions(ltl.parse_postfix(c.postfix)), self.named, mentioned)]
-            found = self._candidates[text] = (kept, ranked[0].postfix if ranked else None, error)
+                ltl.propositions(ltl.parse_postfix(c.postfix)), named, mentioned)]
+            found = self._candidates[key] = (kept, ranked[0].postfix if ranked else None, error)
         return found
 
     def readings(self, start: Pose, text: str, execution: Execution) -> list[Reading]:
         """The sentence's readings from `start` under `execution`, best score first (ties: the
         n-best's order, then the cheaper plan)."""
-        key = (start, text)
+        key = (start, text, tuple(sorted(execution.unnamed_kinds)))
         every = self._readings.get(key)
         if every is None:
-            kept = self.candidates(text)[0]
+            kept = self.candidates(text, execution.unnamed_kinds)[0]
             every = self._readings[key] = [
                 Reading(c.postfix, poses, c.score, cost, rank, end_rank)
                 for rank, c in enumerate(kept[:MAX_FORMULAS])
@@ -589,7 +658,7 @@ class Follower:
         if found:
             best = self.chosen(found, execution)
             return best.postfix, list(best.poses), None
-        _, top, error = self.candidates(text)
+        _, top, error = self.candidates(text, execution.unnamed_kinds)
         return top, None, error or "plan: no candidate names only what the sentence names " \
             "and plans"
 
@@ -769,7 +838,9 @@ def _execution(setting: dict) -> str:
             f"{setting['beam']}, cost weight {setting['cost_weight']:g}"
             + (", start heading read" if setting.get("read_start_heading") else "")
             + (f", consensus by end {setting['consensus']} at temperature "
-               f"{setting['temperature']:g}" if setting.get("consensus") else ""))
+               f"{setting['temperature']:g}" if setting.get("consensus") else "")
+            + (f", {' and '.join(setting['unnamed_kinds'])} named only as said"
+               if setting.get("unnamed_kinds") else ""))
 
 
 def format_tables(result: dict) -> str:
