@@ -586,8 +586,9 @@ n-best formula, its cheapest plan, a beam of 4 poses, a quarter of a log-probabi
 segment walked. Pooling a beam pose's readings (`consensus`, ``--consensus``, the two-member
 ensembles) lost dev paragraphs at temperature 0.5 and 1 (42.14-43.57% against 45.71%) and won
 one at best at 2 (46.43%, by end pose, 20 formulas; that setting lost 17 of the 700 test
-paragraphs), so a pose keeps its best reading's score. `unnamed_kinds` gained dev paragraphs (64 of 140 ->
-65 floors and walls, 70 steps, 72 both) but lost single sentences, so it stays off here too."""
+paragraphs), so a pose keeps its best reading's score. `unnamed_kinds` gained dev paragraphs
+(64 of 140 -> 65 floors and walls, 70 steps, 72 both) but lost single sentences, so it stays off
+here too."""
 
 
 @dataclass(frozen=True)
