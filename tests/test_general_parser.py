@@ -112,7 +112,7 @@ def test_pattern_rows_are_written_lifted_and_their_wrong_readings_tabulated(serv
     assert [r["type"] for r in rows] == ["visit", "global_avoidance", "visit"]
     assert rows[0]["gold"] == "F a & F b" and rows[1]["gold"] == "G !a"
     for row in rows:  # placeholders only: no landmark name, no text of the instruction
-        assert set(row) == {"type", "gold", "parse", "equivalent"}
+        assert set(row) == {"type", "gold", "parse", "equivalent", "on_map"}
         assert set(re.findall(r"[\w?]+", row["parse"] or "")) <= {"a", "b", "?", *"FGXURWM"}, row
     assert any(row["parse"] for row in rows)
     assert rows[2]["equivalent"] is False  # its gold says the opposite of its words

@@ -168,7 +168,7 @@ def test_readings_mona_has_no_time_for_count_as_two_meanings(monkeypatch) -> Non
     assert [r.postfix for r in distinct_readings(spellings)] == [SAID_ONCE]
     monkeypatch.setattr(interfaces, "READINGS_BUDGET_S", 0.0)
     assert [r.postfix for r in distinct_readings(spellings)] == [SAID_ONCE]  # no MONA needed
-    monkeypatch.setattr(semantics, "progression_equivalent", lambda f, g: None)  # undecided
+    monkeypatch.setattr(semantics, "progression_equivalent", lambda f, g, **_: None)  # undecided
     assert [r.postfix for r in distinct_readings(spellings)] == [SAID_ONCE, SAID_TWICE]
 
 

@@ -52,7 +52,9 @@ readback None, ambiguous false and empty nbest, landmarks and alternatives.
 - ``nbest``: candidates ({"postfix", "score"}: log-probability), best first, one per spelling
   that `ltl.simplify` tells apart;
 - ``alternatives``: the other readings that differ in meaning from the best and from each other
-  (LTLf equivalence, `semantics.equivalent`), at most MAX_ALTERNATIVES, best first, each
+  (LTLf equivalence, `semantics.equivalent`; on a map whose states hold at most one
+  proposition, `Environment.exclusive_propositions`, on-map equivalence: two readings no flight
+  there tells apart are one), at most MAX_ALTERNATIVES, best first, each
   {"postfix", "infix", "score", "readback"};
 - ``ambiguous``: the best two readings differ in meaning and the second's log-probability is
   within AMBIGUITY_MARGIN of the best's: the instruction should be confirmed or rephrased;
@@ -100,32 +102,38 @@ class Meaning:
     score: float
 
 
-def distinct_readings(candidates: Sequence, limit: int = 1 + MAX_ALTERNATIVES) -> list[Meaning]:
+def distinct_readings(candidates: Sequence, limit: int = 1 + MAX_ALTERNATIVES,
+                      exclusive: bool = False) -> list[Meaning]:
     """The candidates' meanings, best first, at most ``limit``: a candidate equivalent to a
     better one adds no reading, but its spelling is shown when shorter ("F (a & F (a & F b))"
-    reads back as "F (a & F b)"). Only the first 2 * limit candidates are compared. MONA gets
-    READING_TIMEOUT_S per pair and is not asked once READINGS_BUDGET_S have passed: a pair not
-    shown equivalent in time counts as two meanings (one alternative too many, never one
-    lost)."""
+    reads back as "F (a & F b)"). With ``exclusive`` (a map whose states hold at most one
+    proposition) a reading is an on-map meaning (`semantics.equivalent(..., exclusive=True)`),
+    but a spelling replaces the shown one only when strictly equivalent, so the best reading
+    says what the model read, as it does without. Only the first 2 * limit candidates are
+    compared. MONA gets READING_TIMEOUT_S per pair and is not asked once READINGS_BUDGET_S have
+    passed: a pair not shown equivalent in time counts as two meanings (one alternative too
+    many, never one lost)."""
     deadline = time.monotonic() + READINGS_BUDGET_S
     kept: list[Meaning] = []
     for c in candidates[:2 * limit]:
         timeout = READING_TIMEOUT_S if time.monotonic() < deadline else 0.0
-        same = next((i for i, k in enumerate(kept) if equivalent(c.postfix, k.postfix, timeout)),
-                    None)
+        same = next((i for i, k in enumerate(kept)
+                     if equivalent(c.postfix, k.postfix, timeout, exclusive)), None)
         if same is None and len(kept) < limit:
             kept.append(Meaning(c.postfix, float(c.score)))
-        elif same is not None and len(c.postfix.split()) < len(kept[same].postfix.split()):
+        elif same is not None and len(c.postfix.split()) < len(kept[same].postfix.split()) \
+                and (not exclusive or equivalent(c.postfix, kept[same].postfix, timeout)):
             kept[same] = Meaning(c.postfix, kept[same].score)
     return kept
 
 
 def parse_result(instruction_id: str, instruction: str, candidates: Sequence,
-                 names: Mapping[str, str]) -> dict:
+                 names: Mapping[str, str], exclusive: bool = False) -> dict:
     """The result for a parse: the best reading's forms (the shortest spelling of the best
     candidate's meaning), read-back and grounded landmarks, the other readings that mean
-    something else, and whether the best two are too close."""
-    readings = distinct_readings(candidates)
+    something else (on the map, with ``exclusive``: `distinct_readings`), and whether the best
+    two are too close."""
+    readings = distinct_readings(candidates, exclusive=exclusive)
     best = ltl.parse_postfix(readings[0].postfix)
     grounded = sorted(ltl.propositions(best))
     alternatives = [{"postfix": c.postfix, "infix": ltl.to_infix(ltl.parse_postfix(c.postfix)),
@@ -375,12 +383,14 @@ class InstructionService:
     Holds the parser, or the reason there is none (then every answer is that error), and the
     landmark names ({proposition: [name, alias, ...]}): the first name is used for read-back and
     grounding, all of them to check that an instruction mentions a known landmark at all and to
-    hand the parser each mention under the name it was trained on.
+    hand the parser each mention under the name it was trained on. ``exclusive_propositions``:
+    the map's states hold at most one proposition (`Environment.exclusive_propositions`), so
+    readings are told apart on the traces its flights give (`distinct_readings`).
     """
 
     def __init__(self, parser: Parser | None, landmarks: Mapping[str, Sequence[str]], *,
                  beam: int = DEFAULT_BEAM, max_chars: int = MAX_INSTRUCTION_CHARS,
-                 load_error: str | None = None):
+                 load_error: str | None = None, exclusive_propositions: bool = False):
         if parser is None and load_error is None:
             raise ValueError("an InstructionService needs a parser or the reason it has none")
         if not 1 <= max_chars <= MAX_INSTRUCTION_CHARS:
@@ -396,6 +406,7 @@ class InstructionService:
         self.beam = beam
         self.max_chars = max_chars
         self.load_error = load_error
+        self.exclusive_propositions = exclusive_propositions
         self._ids = itertools.count(1)
         takes_beam = parser is not None and "beam" in inspect.signature(parser.parse).parameters
         self._parse_options = {"beam": beam} if takes_beam else {}
@@ -419,18 +430,21 @@ class InstructionService:
         except Exception as exc:  # whatever stops a model loading is reported, never fatal
             return cls.unavailable(f"model {model_dir} failed to load: {exc}")
         known = environment_landmarks(environment) if environment is not None else {}
+        exclusive = environment is not None and environment.exclusive_propositions
         if getattr(parser, "is_general", False):
             if environment is None:
                 return cls.unavailable(f"{model_dir} is a general parser: it needs an "
                                        "environment whose landmarks it grounds")
-            return cls(parser, known, beam=beam, max_chars=max_chars)
+            return cls(parser, known, beam=beam, max_chars=max_chars,
+                       exclusive_propositions=exclusive)
         own = parser_landmarks(parser)
         if environment is not None and not set(own) <= set(known):
             trained = getattr(parser, "info", {}).get("environment", "another map")
             return cls.unavailable(
                 f"model {model_dir} was trained for {trained!r}, whose landmarks "
                 f"{environment.name!r} lacks; use models/{GENERAL_MODEL} for this map")
-        return cls(parser, merge_landmarks(known, own), beam=beam, max_chars=max_chars)
+        return cls(parser, merge_landmarks(known, own), beam=beam, max_chars=max_chars,
+                   exclusive_propositions=exclusive)
 
     def next_id(self) -> str:
         """The id of the next instruction that brings none ("instr-<n>"; thread-safe)."""
@@ -479,7 +493,8 @@ class InstructionService:
             raise InstructionError(f"the parser failed on this instruction: {exc!r}") from exc
         if not candidates:
             raise InstructionError("the parser found no formula for this instruction")
-        return parse_result(instruction.id, instruction.text, candidates, self.names)
+        return parse_result(instruction.id, instruction.text, candidates, self.names,
+                            self.exclusive_propositions)
 
     def _unknown_message(self, text: str, unknown: Sequence[str]) -> str:
         """Which name is unknown and the landmarks nearest it (or, with no name to go by, the

@@ -9,7 +9,19 @@ the same placeholders. Each row's placeholders become distinct landmarks of the 
 instruction by name; the instruction is answered as the parser node answers it; and the top
 parse counts as right when it is LTLf-equivalent to the reference formula over the same
 landmarks (`semantics.equivalent`: MONA through ltlf2dfa). Figures are per pattern type and
-overall; no row's text is printed or written. The reference formulas are only compared with,
+overall; no row's text is printed or written. Two measures: strict LTLf equivalence (over every
+finite trace; the headline, which the issue's targets are judged on) and on-map equivalence
+(over the traces the map can give: on a map whose states hold at most one proposition,
+`Environment.exclusive_propositions`, no trace where two of the row's landmarks hold at once; a
+flight never has one, so an on-map equivalent parse flies as the reference would; on any other
+map it is the strict measure).
+
+The result (the JSON of ``--json``): ``n``, ``equivalent`` (strictly equivalent top parses),
+``accuracy`` (their share), ``on_map`` and ``on_map_accuracy`` (the same, on-map),
+``exclusive_propositions`` (whether the map's states are exclusive, i.e. whether the two
+measures can differ), ``lowest_type`` and ``lowest_type_on_map``, ``types`` ({type: {"n",
+"equivalent", "accuracy", "on_map", "on_map_accuracy", "errors"}}, ``errors`` counting error
+results), ``seconds``, and with ``--rows`` ``rows``. The reference formulas are only compared with,
 never trained on. With ``--rows`` the JSON also holds, per row, its pattern type, the reference
 formula and the top parse, both *lifted* (the landmarks back to the row's placeholders, a
 landmark the row did not name as ``?``): the error analysis reads what was parsed instead, by
@@ -100,8 +112,9 @@ def lift(postfix: str, placeholder_of: dict[str, str]) -> str:
 
 def evaluate_patterns(service: InstructionService, rows: Sequence[PatternRow],
                       keep_rows: bool = False) -> dict:
-    """Per pattern type and overall: rows, LTLf-equivalent top parses, errors; with keep_rows
-    also each row lifted (type, gold, parse, equivalent), no text."""
+    """Per pattern type and overall: rows, strictly and on-map LTLf-equivalent top parses,
+    errors; with keep_rows also each row lifted (type, gold, parse, equivalent, on_map), no
+    text. The module docstring lists the keys."""
     started = time.perf_counter()
     names = service.names
     if len(names) < max((len(r.placeholders) for r in rows), default=0):
@@ -111,33 +124,49 @@ def evaluate_patterns(service: InstructionService, rows: Sequence[PatternRow],
     for number, row in enumerate(rows):
         grounded = ground_row(row, names, number)
         result = service.answer(grounded.text)
-        counts = by_type.setdefault(row.pattern_type, {"n": 0, "equivalent": 0, "errors": 0})
+        counts = by_type.setdefault(row.pattern_type,
+                                    {"n": 0, "equivalent": 0, "on_map": 0, "errors": 0})
         counts["n"] += 1
         right = result["error"] is None and equivalent(result["postfix"], grounded.gold)
+        on_map = right or (result["error"] is None and service.exclusive_propositions
+                           and equivalent(result["postfix"], grounded.gold, exclusive=True))
         counts["errors"] += result["error"] is not None
         counts["equivalent"] += right
+        counts["on_map"] += on_map
         if keep_rows:
             lifted.append({
                 "type": row.pattern_type,
                 "gold": lift(ltl.to_postfix(grounded.gold), grounded.placeholder_of),
                 "parse": None if result["error"] is not None
                 else lift(result["postfix"], grounded.placeholder_of),
-                "equivalent": right})
-    types = {t: {**c, "accuracy": c["equivalent"] / c["n"]} for t, c in sorted(by_type.items())}
+                "equivalent": right, "on_map": on_map})
+    types = {t: {**c, "accuracy": c["equivalent"] / c["n"],
+                 "on_map_accuracy": c["on_map"] / c["n"]} for t, c in sorted(by_type.items())}
     n = sum(c["n"] for c in types.values())
     right = sum(c["equivalent"] for c in types.values())
+    on_map = sum(c["on_map"] for c in types.values())
+    lowest = {key: min(types, key=lambda t: types[t][key]) if types else None
+              for key in ("accuracy", "on_map_accuracy")}
     return {"n": n, "equivalent": right, "accuracy": right / n if n else 0.0,
-            "lowest_type": min(types, key=lambda t: types[t]["accuracy"]) if types else None,
+            "on_map": on_map, "on_map_accuracy": on_map / n if n else 0.0,
+            "exclusive_propositions": service.exclusive_propositions,
+            "lowest_type": lowest["accuracy"], "lowest_type_on_map": lowest["on_map_accuracy"],
             "types": types, "seconds": round(time.perf_counter() - started, 1),
             **({"rows": lifted} if keep_rows else {})}
 
 
 def format_patterns(result: dict, label: str) -> str:
-    lines = [f"{'pattern type':<30}{'rows':>6}{'equiv %':>9}{'errors':>8}   ({label})"]
+    """The table: per type and overall, strict and on-map equivalent %, errors."""
+    lines = [f"{'pattern type':<30}{'rows':>6}{'equiv %':>9}{'on-map %':>10}{'errors':>8}"
+             f"   ({label})"]
     for name, t in result["types"].items():
-        lines.append(f"{name:<30}{t['n']:>6}{100 * t['accuracy']:>9.1f}{t['errors']:>8}")
+        lines.append(f"{name:<30}{t['n']:>6}{100 * t['accuracy']:>9.1f}"
+                     f"{100 * t['on_map_accuracy']:>10.1f}{t['errors']:>8}")
     lines.append(f"{'all':<30}{result['n']:>6}{100 * result['accuracy']:>9.1f}"
+                 f"{100 * result['on_map_accuracy']:>10.1f}"
                  f"{sum(t['errors'] for t in result['types'].values()):>8}")
+    if not result["exclusive_propositions"]:
+        lines.append("(this map's states may hold several propositions: on-map is strict)")
     return "\n".join(lines)
 
 

@@ -11,6 +11,14 @@ on which MONA aborts among them. Only what is left goes to MONA, which decides: 
 equivalent exactly when !(f <-> g) is unsatisfiable on non-empty finite traces (every flight
 has a first state; `ltl.accepts` takes no empty trace).
 Without the `mona` binary the trace search's verdict stands (no witness found: equivalent).
+
+On-map equivalence (``exclusive=True``): equivalence on the traces a map with exclusive
+propositions can produce (`Environment.exclusive_propositions`: on an OSM map a state is one
+Voronoi cell, so at most one landmark holds at each step). Every step then reads letters with at
+most one of the formulas' propositions: the random traces, the progressions' letters, and MONA,
+which is asked !(f <-> g) under G of every pairwise !(p & q). `G (a -> X G !b)` and
+`G (a -> G !b)` differ only where a and b hold at once: strictly two meanings, on such a map
+one flight. Strict LTLf equivalence stays the default.
 """
 from __future__ import annotations
 
@@ -51,32 +59,40 @@ def to_ltlf2dfa(f: ltl.Formula, atoms: dict[str, str]) -> str:
     return "(" + f" {op} ".join(f"({a})" for a in args) + ")"
 
 
-def _letters(props: Sequence[str], rng: random.Random) -> frozenset[str]:
+def _letters(props: Sequence[str], rng: random.Random, exclusive: bool) -> frozenset[str]:
+    """A random letter: each proposition with probability 0.3, or (exclusive) none or one."""
+    if exclusive:
+        pick = rng.randrange(len(props) + 1)
+        return frozenset(props[pick:pick + 1])
     return frozenset(p for p in props if rng.random() < 0.3)
 
 
+def all_letters(props: Sequence[str], exclusive: bool = False) -> list[frozenset[str]]:
+    """Every letter over props: each subset, or (exclusive) the empty set and the singletons."""
+    most = min(1, len(props)) if exclusive else len(props)
+    return [frozenset(c) for k in range(most + 1) for c in itertools.combinations(props, k)]
+
+
 def distinguishing_trace(f: ltl.Formula, g: ltl.Formula, tries: int = TRACE_TRIES,
-                         seed: int = 0) -> list[frozenset[str]] | None:
+                         seed: int = 0, exclusive: bool = False) -> list[frozenset[str]] | None:
     """A trace accepted by exactly one of f and g, from random traces of up to 10 states
-    over their propositions (None: none found)."""
+    over their propositions (exclusive: at most one of them per state; None: none found)."""
     props = sorted(ltl.propositions(f) | ltl.propositions(g))
     rng = random.Random(seed)
     for i in range(tries):
-        trace = [_letters(props, rng) for _ in range(1 + i % 10)]
+        trace = [_letters(props, rng, exclusive) for _ in range(1 + i % 10)]
         if ltl.accepts(f, trace) != ltl.accepts(g, trace):
             return trace
     return None
 
 
-def progression_equivalent(f: ltl.Formula, g: ltl.Formula,
-                           max_steps: int = MAX_PROGRESSIONS) -> bool | None:
+def progression_equivalent(f: ltl.Formula, g: ltl.Formula, max_steps: int = MAX_PROGRESSIONS,
+                           exclusive: bool = False) -> bool | None:
     """Whether f and g accept the same finite traces, decided by progressing both over every
-    letter (each set of their propositions) from every pair of progressions reached: they
+    letter (`all_letters` of their propositions) from every pair of progressions reached: they
     differ exactly when some reached pair disagrees on a trace ending with some letter
     (`ltl.holds_at_end`). None when max_steps steps leave it undecided."""
-    props = sorted(ltl.propositions(f) | ltl.propositions(g))
-    letters = [frozenset(c) for k in range(len(props) + 1)
-               for c in itertools.combinations(props, k)]
+    letters = all_letters(sorted(ltl.propositions(f) | ltl.propositions(g)), exclusive)
     start = (ltl.simplify(f), ltl.simplify(g))
     seen, frontier = {start}, [start]
     while frontier:
@@ -117,17 +133,27 @@ def mona_output(formula_text: str, timeout_s: float = MONA_TIMEOUT_S) -> str:
     return done.stdout
 
 
+def exclusive_constraint(atoms: Sequence[str]) -> str:
+    """ltlf2dfa text: at every step at most one of the atoms holds ("true" for fewer than 2)."""
+    pairs = [f"!({p} & {q})" for p, q in itertools.combinations(atoms, 2)]
+    return f"G({' & '.join(pairs)})" if pairs else "true"
+
+
 @lru_cache(maxsize=4096)
-def mona_equivalent(f: ltl.Formula, g: ltl.Formula, timeout_s: float = MONA_TIMEOUT_S) -> bool:
-    """MONA's verdict: whether !(f <-> g) is unsatisfiable on non-empty finite traces (MONA's
-    automata also read the empty word, on which G x holds and F x does not: asked without
-    F(true), it calls G F a and F (G F a) different, though no flight tells them apart).
+def mona_equivalent(f: ltl.Formula, g: ltl.Formula, timeout_s: float = MONA_TIMEOUT_S,
+                    exclusive: bool = False) -> bool:
+    """MONA's verdict: whether !(f <-> g) is unsatisfiable on non-empty finite traces
+    (exclusive: on those with at most one of their propositions per step; MONA's automata also
+    read the empty word, on which G x holds and F x does not: asked without F(true), it calls
+    G F a and F (G F a) different, though no flight tells them apart).
     False when MONA gives none within `timeout_s` (not shown equivalent: scored a miss, kept
     as a distinct reading), and so when MONA aborts (signal 6, on automata too big for its
     tables: the six-visit chains of "at most five times")."""
     props = sorted(ltl.propositions(f) | ltl.propositions(g))
     atoms = {p: f"p{i}" for i, p in enumerate(props)}
-    text = f"F(true) & !(({to_ltlf2dfa(f, atoms)}) <-> ({to_ltlf2dfa(g, atoms)}))"
+    constraint = f" & {exclusive_constraint(list(atoms.values()))}" if exclusive else ""
+    text = (f"F(true){constraint} & "
+            f"!(({to_ltlf2dfa(f, atoms)}) <-> ({to_ltlf2dfa(g, atoms)}))")
     try:
         return "Formula is unsatisfiable" in mona_output(text, timeout_s)
     except (TimeoutError, RuntimeError):
@@ -135,19 +161,21 @@ def mona_equivalent(f: ltl.Formula, g: ltl.Formula, timeout_s: float = MONA_TIME
 
 
 def equivalent(f: ltl.Formula | str, g: ltl.Formula | str,
-               timeout_s: float = MONA_TIMEOUT_S) -> bool:
-    """Whether two formulas (or their postfix) accept the same finite traces. MONA, asked
-    last, gets `timeout_s`; with 0 it is not asked, and a pair the cheap steps leave open is
-    not shown equivalent (False)."""
+               timeout_s: float = MONA_TIMEOUT_S, exclusive: bool = False) -> bool:
+    """Whether two formulas (or their postfix) accept the same finite traces; with
+    ``exclusive``, the same traces among those with at most one of their propositions per step
+    (on-map equivalence, for an environment whose `exclusive_propositions` is true). MONA,
+    asked last, gets `timeout_s`; with 0 it is not asked, and a pair the cheap steps leave open
+    is not shown equivalent (False)."""
     f = ltl.parse_postfix(f) if isinstance(f, str) else f
     g = ltl.parse_postfix(g) if isinstance(g, str) else g
     if ltl.simplify(f) == ltl.simplify(g):
         return True
-    if distinguishing_trace(f, g) is not None:
+    if distinguishing_trace(f, g, exclusive=exclusive) is not None:
         return False
-    decided = progression_equivalent(f, g)
+    decided = progression_equivalent(f, g, exclusive=exclusive)
     if decided is not None:
         return decided
     if not MONA_AVAILABLE:
         return True
-    return timeout_s > 0 and mona_equivalent(f, g, timeout_s)
+    return timeout_s > 0 and mona_equivalent(f, g, timeout_s, exclusive)

@@ -110,6 +110,14 @@ class Environment:
         return {lm.proposition: lm.name for lm in self.landmarks}
 
     @property
+    def exclusive_propositions(self) -> bool:
+        """Whether no state holds two propositions at once, so that no flight has a step where
+        two hold (`semantics.equivalent(..., exclusive=True)` then compares formulas on the
+        traces a flight can give). True of a map of Voronoi cells (a cell is one landmark's or
+        none); false of a SAIL map, where a pose sees a floor, a wall and an item at once."""
+        return all(len(props) <= 1 for _, props in self.graph.nodes(data="props", default=()))
+
+    @property
     def bounds(self) -> tuple[float, float, float, float]:
         """(south, west, north, east) degrees of the region."""
         pts = [self.frame.to_geodetic(e, n)[:2] for e, n in self.region]
