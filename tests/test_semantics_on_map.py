@@ -52,6 +52,16 @@ def test_mona_decides_with_the_one_proposition_constraint_and_caches_each_verdic
     assert mona_equivalent(SEQUENCE, ORDERED, exclusive=True) is False
 
 
+def test_recurrences_are_flown_on_lassos_so_a_patrol_is_compared_strictly() -> None:
+    # on finite traces with one landmark a step, G F a & G F b (a and b at the last step) is
+    # unsatisfiable: every patrol of two places would be "equivalent" to every other
+    a_b, a_b_c = (ltl.conj(*(("G", ("F", p)) for p in places))
+                  for places in ((A, B), (A, B, "at_c")))
+    assert progression_equivalent(a_b, a_b_c, exclusive=True) is True  # the finite reading
+    assert not equivalent(a_b, a_b_c, exclusive=True)
+    assert not equivalent(a_b, ("G", ("F", A)), exclusive=True)
+
+
 def test_a_next_after_a_is_a_step_a_flight_ending_at_a_lacks_so_on_the_map_too() -> None:
     # "after a, never b" with and without X: strictly they also differ where a and b meet, but
     # (X being strong on finite traces) also on every flight that ends at a, which a map has

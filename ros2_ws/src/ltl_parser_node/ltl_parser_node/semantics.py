@@ -17,8 +17,13 @@ propositions can produce (`Environment.exclusive_propositions`: on an OSM map a 
 Voronoi cell, so at most one landmark holds at each step). Every step then reads letters with at
 most one of the formulas' propositions: the random traces, the progressions' letters, and MONA,
 which is asked !(f <-> g) under G of every pairwise !(p & q). `G (a -> X G !b)` and
-`G (a -> G !b)` differ only where a and b hold at once: strictly two meanings, on such a map
-one flight. Strict LTLf equivalence stays the default.
+`F (a & F b)` and `F (a & X F b)` differ only where a and b hold at once: strictly two
+meanings, on such a map one flight. (`G (a -> X G !b)` and `G (a -> G !b)` differ on-map too: X
+is strong on finite traces, so only the second holds on a flight that ends at a.) Recurrences
+(`ltl.semantics` INFINITE: G F a, G (a -> F b)) are compared strictly even then: they are flown
+on lassos, and on finite traces G F a says "a at the last step", so any patrol of two places
+would be unsatisfiable on such a map and "equal" to every other. Strict LTLf equivalence stays
+the default.
 """
 from __future__ import annotations
 
@@ -164,11 +169,13 @@ def equivalent(f: ltl.Formula | str, g: ltl.Formula | str,
                timeout_s: float = MONA_TIMEOUT_S, exclusive: bool = False) -> bool:
     """Whether two formulas (or their postfix) accept the same finite traces; with
     ``exclusive``, the same traces among those with at most one of their propositions per step
-    (on-map equivalence, for an environment whose `exclusive_propositions` is true). MONA,
-    asked last, gets `timeout_s`; with 0 it is not asked, and a pair the cheap steps leave open
-    is not shown equivalent (False)."""
+    (on-map equivalence, for an environment whose `exclusive_propositions` is true; a pair
+    with a recurrence is compared strictly, see the module docstring). MONA, asked last, gets
+    `timeout_s`; with 0 it is not asked, and a pair the cheap steps leave open is not shown
+    equivalent (False)."""
     f = ltl.parse_postfix(f) if isinstance(f, str) else f
     g = ltl.parse_postfix(g) if isinstance(g, str) else g
+    exclusive = exclusive and ltl.semantics(f) == ltl.semantics(g) == ltl.FINITE
     if ltl.simplify(f) == ltl.simplify(g):
         return True
     if distinguishing_trace(f, g, exclusive=exclusive) is not None:
