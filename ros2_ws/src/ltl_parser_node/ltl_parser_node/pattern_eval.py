@@ -9,23 +9,26 @@ the same placeholders. Each row's placeholders become distinct landmarks of the 
 instruction by name; the instruction is answered as the parser node answers it; and the top
 parse counts as right when it is LTLf-equivalent to the reference formula over the same
 landmarks (`semantics.equivalent`: MONA through ltlf2dfa). Figures are per pattern type and
-overall; no row's text is printed or written. Two measures: strict LTLf equivalence (over every
-finite trace; the headline, which the issue's targets are judged on) and on-map equivalence
-(over the traces the map can give: on a map whose states hold at most one proposition,
-`Environment.exclusive_propositions`, no trace where two of the row's landmarks hold at once; a
-flight never has one, so an on-map equivalent parse flies as the reference would; on any other
-map it is the strict measure).
-
-The result (the JSON of ``--json``): ``n``, ``equivalent`` (strictly equivalent top parses),
-``accuracy`` (their share), ``on_map`` and ``on_map_accuracy`` (the same, on-map),
-``exclusive_propositions`` (whether the map's states are exclusive, i.e. whether the two
-measures can differ), ``lowest_type`` and ``lowest_type_on_map``, ``types`` ({type: {"n",
-"equivalent", "accuracy", "on_map", "on_map_accuracy", "errors"}}, ``errors`` counting error
-results), ``seconds``, and with ``--rows`` ``rows``. The reference formulas are only compared with,
+overall; no row's text is printed or written. The reference formulas are only compared with,
 never trained on. With ``--rows`` the JSON also holds, per row, its pattern type, the reference
 formula and the top parse, both *lifted* (the landmarks back to the row's placeholders, a
 landmark the row did not name as ``?``): the error analysis reads what was parsed instead, by
 meaning, never by the instruction's words (`tabulate_shapes`).
+
+Two measures. Strict LTLf equivalence, over every finite trace, is the headline, which the
+issue's targets are judged on. On-map equivalence (`semantics.equivalent(..., exclusive=True)`)
+is over the traces the map can give: on a map whose states hold at most one proposition
+(`Environment.exclusive_propositions`) no trace has a step where two of the row's landmarks
+hold, as no flight has, so an on-map equivalent parse flies as the reference would; recurrences
+are compared strictly (`semantics`), and on any other map it is the strict measure.
+
+The result (the JSON of ``--json``): ``n``, ``equivalent`` (strictly equivalent top parses),
+``accuracy`` (their share), ``on_map`` and ``on_map_accuracy`` (the same, on-map),
+``exclusive_propositions`` (whether the map's states are exclusive, so whether the measures can
+differ), ``lowest_type`` and ``lowest_type_on_map``, ``types`` ({type: {"n", "equivalent",
+"accuracy", "on_map", "on_map_accuracy", "errors"}}, ``errors`` counting error results),
+``seconds``, and with ``--rows`` ``rows`` ({"type", "gold", "parse", "equivalent", "on_map"});
+``ltl-eval`` adds ``csv``, ``environment`` and ``model``.
 """
 from __future__ import annotations
 

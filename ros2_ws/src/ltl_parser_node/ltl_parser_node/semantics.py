@@ -16,9 +16,9 @@ On-map equivalence (``exclusive=True``): equivalence on the traces a map with ex
 propositions can produce (`Environment.exclusive_propositions`: on an OSM map a state is one
 Voronoi cell, so at most one landmark holds at each step). Every step then reads letters with at
 most one of the formulas' propositions: the random traces, the progressions' letters, and MONA,
-which is asked !(f <-> g) under G of every pairwise !(p & q). `G (a -> X G !b)` and
-`F (a & F b)` and `F (a & X F b)` differ only where a and b hold at once: strictly two
-meanings, on such a map one flight. (`G (a -> X G !b)` and `G (a -> G !b)` differ on-map too: X
+which is asked !(f <-> g) under G of every pairwise !(p & q). `F (a & F b)` and
+`F (a & X F b)` differ only where a and b hold at once: strictly two meanings, on such a map
+one flight. (`G (a -> X G !b)` and `G (a -> G !b)` differ on-map too: X
 is strong on finite traces, so only the second holds on a flight that ends at a.) Recurrences
 (`ltl.semantics` INFINITE: G F a, G (a -> F b)) are compared strictly even then: they are flown
 on lassos, and on finite traces G F a says "a at the last step", so any patrol of two places
