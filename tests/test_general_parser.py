@@ -11,7 +11,8 @@ import pytest
 import torch
 
 from ltl_parser_node import cli
-from ltl_parser_node.interfaces import GENERAL_MODEL, InstructionService, model_dir_for
+from ltl_parser_node.interfaces import (AMBIGUITY_MARGIN, GENERAL_MODEL, InstructionService,
+                                        Meaning, model_dir_for, rival_gap)
 from ltl_parser_node.locations import models_dir
 from ltl_parser_node.semantics import equivalent
 from ltl_planner_node import ltl
@@ -61,7 +62,9 @@ def test_an_ambiguous_instruction_says_so_with_distinct_readings(service) -> Non
     readings = [result["postfix"]] + [a["postfix"] for a in result["alternatives"]]
     assert all(not equivalent(a, b) for i, a in enumerate(readings) for b in readings[i + 1:])
     assert all(a["readback"] for a in result["alternatives"])
-    assert result["ambiguous"] == (result["score"] - result["alternatives"][0]["score"] < 1.0)
+    said = [Meaning(result["postfix"], result["score"])] + \
+        [Meaning(a["postfix"], a["score"]) for a in result["alternatives"]]
+    assert result["ambiguous"] == (rival_gap(said, exclusive=True) < AMBIGUITY_MARGIN)
 
 
 def test_a_city_model_never_grounds_another_maps_landmarks() -> None:

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from ltl_parser_node import evaluate
-from ltl_parser_node.interfaces import InstructionService
+from ltl_parser_node.interfaces import AMBIGUITY_MARGIN, InstructionService
 from ltl_parser_node.model import Candidate
 from ltl_parser_node.pattern_eval import evaluate_patterns, format_patterns, read_rows
 from ltl_parser_node.semantics import (MONA_AVAILABLE, all_letters, distinguishing_trace,
@@ -101,8 +101,8 @@ def test_which_maps_have_exclusive_propositions_comes_from_their_states() -> Non
 
 class FixedReadings:
     """A parser that reads every instruction as a sequence through its landmarks in the order
-    the text names them, the first spelling likelier than the second (scores 0.5 nats apart)
-    and a bare visit of the last far behind: `spellings` give the two sequences."""
+    the text names them, the first spelling likelier than the second (half AMBIGUITY_MARGIN
+    apart: close) and a bare visit of the last far behind: `spellings` give the two sequences."""
 
     def __init__(self, names: dict[str, str], spellings=(SEQUENCE, SEQUENCE_NEXT)):
         self.names, self.spellings = names, spellings
@@ -113,7 +113,7 @@ class FixedReadings:
                        if n.lower() in lowered)
         first, second = (p for _, p in named[:2])
         spelled = [ltl.to_postfix(_renamed(f, {A: first, B: second})) for f in self.spellings]
-        return [Candidate(spelled[0], -1.0), Candidate(spelled[1], -1.5),
+        return [Candidate(spelled[0], -1.0), Candidate(spelled[1], -1.0 - AMBIGUITY_MARGIN / 2),
                 Candidate(ltl.to_postfix(("F", second)), -4.0)]
 
 

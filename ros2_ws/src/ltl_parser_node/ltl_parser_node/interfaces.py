@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import inspect
 import itertools
+import math
 import re
 import time
 import unicodedata
@@ -18,7 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping, Protocol, Sequence
 
-from ltl_parser_node.semantics import equivalent
+from ltl_parser_node.semantics import equivalent, fly_alike, named_start
 from ltl_parser_node.text import LandmarkMatcher, cased_words, osa_distance, words
 from ltl_planner_node import ltl
 from osm_map_server.interfaces import check_keys
@@ -51,20 +52,26 @@ readback None, ambiguous false and empty nbest, landmarks and alternatives.
   of its meaning among the n-best (`distinct_readings`); ``score`` is the best candidate's;
 - ``nbest``: candidates ({"postfix", "score"}: log-probability), best first, one per spelling
   that `ltl.simplify` tells apart;
-- ``alternatives``: the other readings that differ in meaning from the best and from each other
-  (LTLf equivalence, `semantics.equivalent`; on a map whose states hold at most one
-  proposition, `Environment.exclusive_propositions`, on-map equivalence: two readings no flight
-  there tells apart are one), at most MAX_ALTERNATIVES, best first, each
+- ``alternatives``: the other readings, each a different mission from the best and from each
+  other (`semantics.fly_alike`: not LTLf-equivalent, `semantics.equivalent`, or on a map whose
+  states hold at most one proposition, `Environment.exclusive_propositions`, not on-map
+  equivalent; and not flown alike: "go to X" and "end at X" are one mission, the flight stops
+  at X either way), at most MAX_ALTERNATIVES, best first, each
   {"postfix", "infix", "score", "readback"};
-- ``ambiguous``: the best two readings differ in meaning and the second's log-probability is
-  within AMBIGUITY_MARGIN of the best's: the instruction should be confirmed or rephrased;
+- ``ambiguous``: a reading that would fly otherwise than the best from the start they name
+  ("from A go to B" read `a & F b` and `F (a & F b)` fly alike from A; `rival_gap`) has a
+  log-probability within AMBIGUITY_MARGIN of the best's: the instruction should be confirmed
+  or rephrased;
 - ``dry_run``: the instruction asked for its reading only; no task follows on /ltl/task."""
 CANDIDATE_KEYS: dict[str, type | tuple[type, ...]] = {"postfix": str, "score": (float, int)}
 ALTERNATIVE_KEYS: dict[str, type | tuple[type, ...]] = {"postfix": str, "infix": str,
                                                         "score": (float, int), "readback": str}
 MAX_ALTERNATIVES = 3
-AMBIGUITY_MARGIN = 1.0
-"""Nats: a second reading at least e^-1 (37%) as likely as the best makes a parse ambiguous."""
+AMBIGUITY_MARGIN = 0.5
+"""Nats: a rival reading at least e^-0.5 (61%) as likely as the best makes a parse ambiguous.
+Chosen on dev data only (set A's dev split and a fresh annotator sample, `ltl-annotate
+--patterns 1500 --seed 83`), as the margin with the best F1 of the flag for wrong top parses,
+averaged over the two (models/helsinki/README.md, "Ambiguity"); 1.0 before."""
 READING_TIMEOUT_S, READINGS_BUDGET_S = 1.0, 2.0
 """Seconds MONA may take on one pair of readings, and on all of one parse's pairs together
 (`distinct_readings`): a formula MONA is slow on must not hold up the parser node."""
@@ -104,13 +111,13 @@ class Meaning:
 
 def distinct_readings(candidates: Sequence, limit: int = 1 + MAX_ALTERNATIVES,
                       exclusive: bool = False) -> list[Meaning]:
-    """The candidates' meanings, best first, at most ``limit``: a candidate equivalent to a
-    better one adds no reading, but its spelling is shown when shorter ("F (a & F (a & F b))"
-    reads back as "F (a & F b)"). With ``exclusive`` (a map whose states hold at most one
-    proposition) a reading is an on-map meaning (`semantics.equivalent(..., exclusive=True)`),
-    but a spelling replaces the shown one only when strictly equivalent, so the best reading
-    says what the model read, as it does without. Only the first 2 * limit candidates are
-    compared. MONA gets READING_TIMEOUT_S per pair and is not asked once READINGS_BUDGET_S have
+    """The candidates' meanings, best first, at most ``limit``: a candidate that flies like a
+    better one (`semantics.fly_alike`: equivalent, or the same mission, as `F x` and `F G x`)
+    adds no reading, but its spelling is shown when shorter and strictly equivalent
+    ("F (a & F (a & F b))" reads back as "F (a & F b)"), so the best reading says what the
+    model read. With ``exclusive`` (a map whose states hold at most one proposition) readings
+    are compared on the map (`semantics.equivalent(..., exclusive=True)`). Only the first
+    2 * limit candidates are compared. MONA gets READING_TIMEOUT_S per pair and is not asked once READINGS_BUDGET_S have
     passed: a pair not shown equivalent in time counts as two meanings (one alternative too
     many, never one lost)."""
     deadline = time.monotonic() + READINGS_BUDGET_S
@@ -118,13 +125,26 @@ def distinct_readings(candidates: Sequence, limit: int = 1 + MAX_ALTERNATIVES,
     for c in candidates[:2 * limit]:
         timeout = READING_TIMEOUT_S if time.monotonic() < deadline else 0.0
         same = next((i for i, k in enumerate(kept)
-                     if equivalent(c.postfix, k.postfix, timeout, exclusive)), None)
+                     if fly_alike(c.postfix, k.postfix, timeout, exclusive)), None)
         if same is None and len(kept) < limit:
             kept.append(Meaning(c.postfix, float(c.score)))
         elif same is not None and len(c.postfix.split()) < len(kept[same].postfix.split()) \
-                and (not exclusive or equivalent(c.postfix, kept[same].postfix, timeout)):
+                and equivalent(c.postfix, kept[same].postfix, timeout):
             kept[same] = Meaning(c.postfix, kept[same].score)
     return kept
+
+
+def rival_gap(readings: Sequence[Meaning], exclusive: bool = False) -> float:
+    """How many nats the best reading leads the likeliest one that would fly otherwise from
+    where they say the flight starts (`semantics.fly_alike` from their `named_start`; inf when
+    none does): "from A go to B" read `a & F b` or `F (a & F b)` is one flight from A, and
+    refused elsewhere by the first."""
+    best = readings[0]
+    for other in readings[1:]:
+        start = named_start(best.postfix, other.postfix)
+        if not fly_alike(best.postfix, other.postfix, READING_TIMEOUT_S, exclusive, start):
+            return best.score - other.score
+    return math.inf
 
 
 def parse_result(instruction_id: str, instruction: str, candidates: Sequence,
@@ -140,7 +160,7 @@ def parse_result(instruction_id: str, instruction: str, candidates: Sequence,
                      "score": float(c.score),
                      "readback": ltl.describe(ltl.parse_postfix(c.postfix), names)}
                     for c in readings[1:]]
-    ambiguous = len(readings) > 1 and readings[0].score - readings[1].score < AMBIGUITY_MARGIN
+    ambiguous = rival_gap(readings, exclusive) < AMBIGUITY_MARGIN
     return {
         "id": instruction_id, "instruction": instruction, "postfix": readings[0].postfix,
         "infix": ltl.to_infix(best), "score": float(candidates[0].score),

@@ -1,7 +1,9 @@
 """Do two formulas mean the same? LTLf equivalence, decided by MONA through ltlf2dfa.
 
 Used to score parses against reference formulas (`ltl-eval --patterns`) and to tell whether
-the parser's two best readings of an instruction differ in meaning (/ltl/result "ambiguous").
+the parser's readings of an instruction differ in meaning (/ltl/result "alternatives" and
+"ambiguous"), where two readings that give the drone the same mission count as one
+(`fly_alike`: the flight stops the first time the task is met).
 Two cheap steps come first: formulas that `ltl.simplify` makes equal are equivalent, and a
 random trace that one accepts and the other rejects (checked with `ltl.accepts`, itself checked
 against MONA in the tests) proves they are not. Then the two are progressed side by side over
@@ -36,6 +38,7 @@ from functools import lru_cache
 from typing import Sequence
 
 from ltl_planner_node import ltl
+from ltl_planner_node.planner import avoided
 
 MONA_AVAILABLE = shutil.which("mona") is not None
 TRACE_TRIES = 300
@@ -92,11 +95,13 @@ def distinguishing_trace(f: ltl.Formula, g: ltl.Formula, tries: int = TRACE_TRIE
 
 
 def progression_equivalent(f: ltl.Formula, g: ltl.Formula, max_steps: int = MAX_PROGRESSIONS,
-                           exclusive: bool = False) -> bool | None:
+                           exclusive: bool = False, stop_when_met: bool = False) -> bool | None:
     """Whether f and g accept the same finite traces, decided by progressing both over every
     letter (`all_letters` of their propositions) from every pair of progressions reached: they
     differ exactly when some reached pair disagrees on a trace ending with some letter
-    (`ltl.holds_at_end`). None when max_steps steps leave it undecided."""
+    (`ltl.holds_at_end`). With ``stop_when_met``, whether they accept the same *first-met*
+    traces (accepted, and no proper prefix accepted): a trace both accept is not extended.
+    None when max_steps steps leave it undecided."""
     letters = all_letters(sorted(ltl.propositions(f) | ltl.propositions(g)), exclusive)
     start = (ltl.simplify(f), ltl.simplify(g))
     seen, frontier = {start}, [start]
@@ -105,8 +110,11 @@ def progression_equivalent(f: ltl.Formula, g: ltl.Formula, max_steps: int = MAX_
             return None
         a, b = frontier.pop()
         for letter in letters:
-            if ltl.holds_at_end(a, letter) != ltl.holds_at_end(b, letter):
+            met = ltl.holds_at_end(a, letter)
+            if met != ltl.holds_at_end(b, letter):
                 return False
+            if met and stop_when_met:
+                continue
             pair = (ltl.progress(a, letter), ltl.progress(b, letter))
             if pair[0] == pair[1] or pair in seen:
                 continue
@@ -186,3 +194,36 @@ def equivalent(f: ltl.Formula | str, g: ltl.Formula | str,
     if not MONA_AVAILABLE:
         return True
     return timeout_s > 0 and mona_equivalent(f, g, timeout_s, exclusive)
+
+
+def fly_alike(f: ltl.Formula | str, g: ltl.Formula | str, timeout_s: float = MONA_TIMEOUT_S,
+              exclusive: bool = False, start: str | None = None) -> bool:
+    """Whether two readings give the drone the same mission: `equivalent` (strictly, or on the
+    map with ``exclusive``), or finite tasks with the same first-met traces and the same
+    avoided landmarks. The planner stops a flight the first time its task is met, so only
+    first-met traces are ever flown (`progression_equivalent(..., stop_when_met=True)`), and the
+    bridge puts each top-level `G !x` on the vehicle as a fence (`planner.avoided`), so two
+    readings with the same of both fly the same from every start: "go to X" and "end at X"
+    (`F x`, `F G x`), or `F (a & F b)` and `F (a & F G b)`. A pair the progression leaves
+    undecided counts as two missions; recurrences (flown on lassos) only by `equivalent`.
+    With ``start`` (a proposition), only flights that start there are compared."""
+    f = ltl.parse_postfix(f) if isinstance(f, str) else f
+    g = ltl.parse_postfix(g) if isinstance(g, str) else g
+    if start is not None:
+        f, g = ("&", start, f), ("&", start, g)
+    if equivalent(f, g, timeout_s, exclusive):
+        return True
+    return (ltl.semantics(f) == ltl.semantics(g) == ltl.FINITE and avoided(f) == avoided(g)
+            and progression_equivalent(f, g, exclusive=exclusive, stop_when_met=True) is True)
+
+
+def named_start(f: ltl.Formula | str, g: ltl.Formula | str) -> str | None:
+    """The one start the two readings name between them: the proposition of their top-level
+    conjuncts that are bare propositions ("from A go to B": `a & F b`), None if none or two."""
+    def anchors(h: ltl.Formula) -> set[str]:
+        h = ltl.parse_postfix(h) if isinstance(h, str) else h
+        if isinstance(h, str):
+            return {h}
+        return set().union(*map(anchors, h[1:])) if h[0] == "&" else set()
+    found = anchors(f) | anchors(g)
+    return next(iter(found)) if len(found) == 1 else None
