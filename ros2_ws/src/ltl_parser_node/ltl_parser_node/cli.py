@@ -32,7 +32,7 @@ def format_result(result: dict) -> str:
     lines += [f"  {i:2d}. {c['score']:9.4f}  {c['postfix']}"
               for i, c in enumerate(result["nbest"], start=1)]
     if result["alternatives"]:
-        lines.insert(4, "ambiguous: yes, the next reading is nearly as likely" if
+        lines.insert(4, "ambiguous: yes, a reading that flies otherwise is nearly as likely" if
                      result["ambiguous"] else "other readings:")
         lines[5:5] = [f"  or: {a['readback']}  ({a['score']:.2f})" for a in
                       result["alternatives"]]
