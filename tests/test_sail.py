@@ -145,7 +145,9 @@ def test_a_renaming_renames_a_sentence_and_its_map_alike(grid):
         "go forward along the concrete hall to the lamp past the butterfly pictures"
     assert renaming.sentence("walk past the chairs on the blue floor") == \
         "walk past the easel on the brick floor"
-    assert renaming.sentence("go to the stool") is None  # not a name the landmark reader takes
+    assert renaming.sentence("go past the stool to the coat rack") == \
+        "go past the chair to the lamp"  # every name the landmark reader takes
+    assert renaming.sentence("face the aesal") is None  # not a name the landmark reader takes
     assert renaming.sentence("follow the stone hall") is None  # gravel or concrete
     item, floor, wall = (renaming.names[k] for k in ("item", "floor", "wall"))
     renamed_map = replace(grid.sail, items={n: item.get(i, i) for n, i in grid.sail.items.items()},
@@ -196,6 +198,32 @@ def test_ltl_train_takes_rename_as_a_share_for_sail_only(argv, tmp_path, capsys)
     with pytest.raises(SystemExit) as exit_:
         train.main([*argv, "--out", str(tmp_path / "out")])
     assert exit_.value.code == 2 and "--rename takes a share from 0 to 1" in capsys.readouterr().err
+
+def test_an_item_is_read_by_the_names_people_give_it(sail_dir, grid):
+    """The route writers say "stool", never "barstool": read by its map name alone, the barstool
+    was never mentioned, so training never rewarded a formula naming it and execution skipped
+    every one that did. On the real grid sentence both now take it."""
+    ins = next(i for i in load_map_data(sail_dir, "grid")[1].instructions
+               if i.text == "turn left at the stool")
+    walker = sail.Walker(grid)
+    trainer = sail.SailTrainer({"grid": walker}, [sail.SailExample(ins.text, "grid", ins)], [],
+                               replace(sail.SAIL_TRAINING, epochs=1))
+    assert trainer.mentioned[0] == {"at_object_barstool"}
+    assert trainer.reward(0, "at_object_barstool at_heading_left & F") > 0.0
+    parser = NBestParser({ins.text: [("at_object_barstool at_heading_left & F", -0.1),
+                                     ("at_heading_left F", -0.2)]},
+                         mentioned=trainer.parser.mentions(ins.text))
+    parser.vocab = trainer.parser.vocab
+    kept = sail.Follower(parser, walker).candidates(ins.text)[0]
+    assert kept[0].postfix == "at_object_barstool at_heading_left & F"
+    names = trainer.parser.vocab.landmarks
+    assert {"stool", "bar stool", "barstools"} <= set(names["at_object_barstool"])
+    assert {"couch", "bench", "benches"} <= set(names["at_object_sofa"])
+    assert {"coat rack", "coatrack", "hat rack"} <= set(names["at_object_hatrack"])
+    assert trainer.parser.mentions("walk past the benches to the coat rack") == \
+        ["at_object_sofa", "at_object_hatrack"]
+    assert trainer.parser.mentions("face the aesal") == []  # a misspelling is no name
+
 
 def test_a_sentence_executes_the_best_reading_that_names_only_what_it_names(grid):
     """"turn around to face the hatrack": seeing the sofa down the hall names the sofa, which

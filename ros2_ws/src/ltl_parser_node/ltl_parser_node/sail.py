@@ -58,8 +58,8 @@ from ltl_parser_node.sail_data import MAP_NAMES, Instruction, Paragraph, SailDat
 from ltl_parser_node.text import words
 from ltl_parser_node.train import METRICS_FILE, TrainConfig, Trainer, fit_and_save, \
     seed_everything
-from osm_map_server.sail import HEADINGS, MAX_STEPS, NUMBER_WORDS, RELATIVE_HEADINGS, Pose, \
-    SailEnvironment, spoken_names
+from osm_map_server.sail import HEADINGS, ITEM_NAMES, MAX_STEPS, NUMBER_WORDS, \
+    RELATIVE_HEADINGS, Pose, SailEnvironment, item_names, spoken_names
 
 PLAN_EXPANSIONS = 20_000
 MAX_FORMULAS = 20
@@ -260,19 +260,20 @@ RENAMED_WORDS = {
               "wood": ("wood", "wooden"), "yellow": ("yellow", "octagon", "octagons")},
     "wall": {"butterfly": ("butterfly", "butterflies"), "fish": ("fish",),
              "tower": ("tower", "towers", "eiffel")},
-    "item": {"hatrack": ("hatrack", "hat", "rack")}}
+    "item": {item: tuple(dict.fromkeys(w for name in item_names(item) for w in words(name)))
+             for item in ITEM_NAMES}}
 """The words a sentence names a floor, wall picture or item by, the first one written for it
-(`Renaming.sentence`); an item is otherwise named by its name (or its plural) alone, as the
-landmark reader reads it (`spoken_names`). A run of
-words naming one thing ("red brick", "eiffel tower", "hat rack") is written as one word."""
+(`Renaming.sentence`); an item's are the words of the names the landmark reader takes
+(`osm_map_server.sail.item_names`: "stool", "coat", "rack", "benches"). A run of words naming
+one thing ("red brick", "eiffel tower", "coat rack") is written as one word."""
 UNSURE_FLOORS = {"stone": ("gravel", "concrete"), "rock": ("gravel", "concrete"),
                  "brown": ("wood", "brick"), "dark": ("gravel", "wood", "brick"),
                  "honeycomb": ("yellow",)}
 """The floors a word naming one of several floors may mean (`said`)."""
-UNSURE_WORDS = frozenset(UNSURE_FLOORS) | {"stool", "bench", "couch", "coat", "aesal"}
+UNSURE_WORDS = frozenset(UNSURE_FLOORS) | {"aesal"}
 """Words naming one of several floors (`UNSURE_FLOORS`) or an item by a word the landmark reader
-does not take as its name ("bench", "stool"): a sentence with one is never renamed, since its
-renamed copy would still name the old thing."""
+does not take as its name (the data's "aesal" for easel): a sentence with one is never renamed,
+since its renamed copy would still name the old thing."""
 RENAMED_PREFIXES = {"floor": ("at_floor_", "at_facing_"), "wall": ("at_wall_", "at_facing_"),
                     "item": ("at_object_", ITEM_VIEW)}
 """The propositions that name a floor, wall picture or item (`osm_map_server.sail`)."""
@@ -368,8 +369,6 @@ class Renaming:
         `UNSURE_WORDS`."""
         renamed = {word: (kind, old) for kind, names in RENAMED_WORDS.items()
                    for old, said in names.items() for word in said}
-        renamed.update({form: ("item", name) for name in self.names.get("item", ())
-                        for form in (name, name + "s")})
         out: list[str] = []
         last = None
         for word in words(text):

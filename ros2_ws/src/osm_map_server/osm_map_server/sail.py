@@ -15,8 +15,8 @@ turns `TURN_COST`, so the cheapest plan walks the fewest segments and then turns
 Propositions name what a pose sees (decided from the three maps: every item, floor and wall
 appears in each of them):
 
-- ``at_object_<item>``: the pose's intersection holds the item (named by the item's name for
-  the parser, `spoken_names`);
+- ``at_object_<item>``: the pose's intersection holds the item (named for the parser by the
+  item's everyday names, `ITEM_NAMES`, `spoken_names`);
 - ``at_sees_<item>``: the item stands further along the hall ahead (in the line of sight);
 - ``at_floor_<floor>``, ``at_wall_<wall>``: a hall with that floor / wall meets the intersection
   ("the intersection with the brick hall");
@@ -281,15 +281,42 @@ def relative_propositions(sail: SailMap, start: Pose, pose: Pose) -> frozenset[s
 
 NUMBER_WORDS = ("zero", "one", "two", "three", "four", "five", "six", "seven", "eight", "nine")
 
+ITEM_NAMES: dict[str, tuple[str, ...]] = {
+    "barstool": ("barstool", "bar stool", "stool"),
+    "chair": ("chair",),
+    "easel": ("easel",),
+    "hatrack": ("hatrack", "hat rack", "coatrack", "coat rack"),
+    "lamp": ("lamp",),
+    "sofa": ("sofa", "couch", "bench"),
+}
+"""The English names people give each item of the maps, its map name first (an item not listed
+is named by its map name alone). The route writers seldom use the map's names: across the
+three .settrc files "stool" is on 67 lines and "barstool" on none, "coat rack" on 40, and
+"bench" on 74 lines against 21 for "sofa". "Bench" is the sofa: of the grid map's 27
+sentences saying bench, 22 have the sofa on the follower's path or in sight ahead of it (no
+other item is in more than 19), and 25 of L's 41 end at it. The
+data's misspellings are no names ("aesal" for easel stays unread; the matcher's typo
+allowance reads only the near ones)."""
+
+
+def plural(name: str) -> str:
+    """The English plural of an item name ("bench" -> "benches", "bar stool" -> "bar stools")."""
+    return name + ("es" if name.endswith(("s", "x", "ch", "sh")) else "s")
+
+
+def item_names(item: str) -> list[str]:
+    """The names an item is read by: each of its `ITEM_NAMES` and its plural."""
+    return [form for name in ITEM_NAMES.get(item, (item,)) for form in (name, plural(name))]
+
 
 def spoken_names(props: Iterable[str]) -> dict[str, list[str]]:
     """{proposition: names} for the parser's name matcher: a numbered position is said
     "position 5" or "position five" (written as one word, so that neither "position" nor
-    "five" alone is a partial name of it); an item at the pose's intersection by the item's
-    name ("the hatrack", "the hat rack"), so the parser copies the item it reads rather than
-    learning each item word apart. The rest has no single name ("blue" is the floor here, or
-    the hall ahead; "the sofa" is here or further down the hall), so those are learnt from the
-    words around them."""
+    "five" alone is a partial name of it); an item at the pose's intersection by its
+    `item_names` ("the hatrack", "the coat rack", "the stools"), so the parser copies the item
+    it reads rather than learning each item word apart. The rest has no single name ("blue" is
+    the floor here, or the hall ahead; "the sofa" is here or further down the hall), so those
+    are learnt from the words around them."""
     names: dict[str, list[str]] = {}
     for prop in props:
         number = prop.removeprefix("at_position_")
@@ -298,7 +325,7 @@ def spoken_names(props: Iterable[str]) -> dict[str, list[str]]:
             spelled = [NUMBER_WORDS[int(number)]] if int(number) < len(NUMBER_WORDS) else []
             names[prop] = [f"position{n}" for n in [number, *spelled]]
         elif item != prop:
-            names[prop] = [item]
+            names[prop] = item_names(item)
         else:
             names[prop] = []
     return names
@@ -379,7 +406,8 @@ def sail_environment(name: str, path: str | Path, turn_cost: float = TURN_COST) 
             if after is not None:
                 graph.add_edge(i, ids[after], action=action,
                                length=1.0 if action == "FORWARD" else float(turn_cost))
-    landmarks = [Landmark(item, proposition(f"object {item}"), 0.0, 0.0, ids[Pose(*node, 0)])
+    landmarks = [Landmark(item, proposition(f"object {item}"), 0.0, 0.0, ids[Pose(*node, 0)],
+                          tuple(item_names(item)[1:]))
                  for node, item in sorted(sail.items.items()) if item]
     xs = [n.x for n in sail.items]
     ys = [-n.y for n in sail.items]
