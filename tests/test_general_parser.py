@@ -138,3 +138,20 @@ def test_a_reading_that_ignores_one_constraint_keeps_little_of_the_reward() -> N
     sequence = ltl.to_postfix(sequenced_visit(["at_a", "at_b"]))
     assert pattern_reward(example, sequence, named) == pytest.approx(0.2)
     assert pattern_reward(example, "at_a G", named) == 0.0  # rejects the satisfying flight
+
+
+def test_a_finite_visit_rewards_the_visit_not_the_patrol() -> None:
+    # "go to Alpha", flown b, a: under LTLf G F a is "a at the last step" and would earn the
+    # whole reward; a flight that ends patrols nothing
+    from ltl_parser_node.annotate import PatternExample
+    from ltl_parser_node.patterns import Lasso
+    from ltl_parser_node.train_general import pattern_reward
+    a, b = frozenset({"at_a"}), frozenset({"at_b"})
+    visit = PatternExample("text", "map", "visit", "at_a F", positive=((b, a),),
+                           negative=((b,),))
+    assert pattern_reward(visit, "at_a F", {"at_a"}) == 1.0
+    assert pattern_reward(visit, "at_a F G", {"at_a"}) == 0.0
+    patrol = PatternExample("text", "map", "patrolling", "at_a F G",
+                            positive=(Lasso((b,), (a, b)),), negative=(Lasso((a,), (b,)),))
+    assert pattern_reward(patrol, "at_a F G", {"at_a"}) == 1.0
+    assert pattern_reward(patrol, "at_a F", {"at_a"}) == pytest.approx(0.2)  # a, b, b, ... visits a

@@ -377,6 +377,20 @@ def test_accepts_lasso(postfix: str, prefix, cycle, expected: bool) -> None:
     assert ltl.accepts_lasso(p(postfix), prefix, cycle) is expected
 
 
+def test_a_flight_that_ends_is_no_run_of_a_recurrence() -> None:
+    # "go to a" flown and ended at a: LTLf accepts the patrol reading G F a ("a at the last
+    # step"), the planner's semantics does not; the visit is still a run, and a lasso still
+    # patrols
+    go_to_a = [{B}, {C}, {A}]
+    assert ltl.accepts(p("at_a F G"), go_to_a)                    # accepts stays LTLf
+    assert not ltl.is_run(p("at_a F G"), go_to_a)
+    assert not ltl.is_run(p("at_a at_b F -> G"), [{C}])           # a response: infinite too
+    assert ltl.is_run(p("at_a F"), go_to_a)
+    assert not ltl.is_run(p("at_b F"), [{A}])
+    assert ltl.is_run(p("at_a F G"), [{B}], [{A}, {C}])
+    assert not ltl.is_run(p("at_a F G"), go_to_a, [{C}])
+
+
 def test_lasso_acceptance_agrees_with_the_fixpoint_reference() -> None:
     from ltl_lasso_reference import holds_on_lasso
     rng = random.Random(2024)

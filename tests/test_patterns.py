@@ -121,6 +121,13 @@ def test_a_patrol_is_told_by_lassos_from_ending_at_both() -> None:
     assert P.holds(patrol, P.Lasso((), (frozenset({A}), frozenset(), frozenset({B}))))
 
 
+def test_a_patrol_does_not_fit_a_finite_visit() -> None:
+    visit = (frozenset({B}), frozenset({A}))
+    assert P.holds(P.visit([A]), visit)
+    assert not P.holds(P.patrolling([A]), visit)  # under LTLf: "end at a", which it does
+    assert P.holds(P.patrolling([A]), P.Lasso(visit, (frozenset({A}), frozenset({B}))))
+
+
 def test_proposals_hold_every_family_over_the_named_landmarks() -> None:
     proposed = set(P.proposals([A, B], max_tokens=64))
     for family in P.FAMILIES.values():

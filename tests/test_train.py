@@ -53,6 +53,16 @@ def test_rewards_follow_the_trajectory_and_its_alternative(cambridge):
         Rewarder(task, ("trace", "labels"))
 
 
+def test_a_flight_that_ends_rewards_the_visit_not_the_patrol(cambridge):
+    # under LTLf G F c holds on any flight ending at c; the planner would patrol c forever
+    task, train, _ = cambridge
+    example = next(ex for ex in train if len(ex.trajectory) >= 2)
+    goal = task.propositions[example.trajectory[-1]]
+    reward = Rewarder(task, ("trace",))
+    assert reward(0, example, f"{goal} F", {goal}) > 0
+    assert reward(0, example, f"{goal} F G", {goal}) == 0
+
+
 @pytest.fixture(scope="module")
 def trained(cambridge, tmp_path_factory):
     """One tiny run (16 pairs, 4 epochs) shared by the tests that need a trained model."""

@@ -321,11 +321,11 @@ def _canonical(trajectory: "Trace | Lasso") -> tuple:
 
 
 def holds(f: Formula, trajectory: "Trace | Lasso") -> bool:
-    """Whether a trajectory satisfies f: a finite trace under LTLf, a lasso under infinite-trace
-    LTL (the semantics the planner gives recurrences, `ltl.semantics`)."""
+    """Whether a trajectory is a run of f (`ltl.is_run`): a finite trace under LTLf and never
+    of a recurrence, a lasso under infinite-trace LTL."""
     if isinstance(trajectory, Lasso):
-        return ltl.accepts_lasso(f, trajectory.prefix, trajectory.cycle)
-    return ltl.accepts(f, trajectory)
+        return ltl.is_run(f, trajectory.prefix, trajectory.cycle)
+    return ltl.is_run(f, trajectory)
 
 
 @dataclass(frozen=True)

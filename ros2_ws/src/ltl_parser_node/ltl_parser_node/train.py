@@ -136,12 +136,12 @@ class Rewarder:
         formula = ltl.parse_postfix(postfix)
         trace = self.task.trace(example.trajectory)
         s = self.signals
-        if "trace" in s and not ltl.accepts(formula, trace):
+        if "trace" in s and not ltl.is_run(formula, trace):
             return 0.0
         if "alt" in s and example.alt_trajectory and \
-                ltl.accepts(formula, self.task.trace(example.alt_trajectory)):
+                ltl.is_run(formula, self.task.trace(example.alt_trajectory)):
             return 0.0
-        if "prefix" in s and any(ltl.accepts(formula, trace[:n]) for n in range(1, len(trace))):
+        if "prefix" in s and any(ltl.is_run(formula, trace[:n]) for n in range(1, len(trace))):
             return 0.0
         reward = 1.0
         if "planner" in s:

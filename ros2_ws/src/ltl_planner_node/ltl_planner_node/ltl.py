@@ -491,6 +491,21 @@ def accepts(f: Formula, trace: Sequence[Iterable[str]]) -> bool:
     return _last(g, relevant.intersection(trace[-1]))
 
 
+def is_run(f: Formula, trace: Sequence[Iterable[str]],
+           cycle: Sequence[Iterable[str]] | None = None) -> bool:
+    """Whether a flight is a run of the task f in the semantics the planner gives f
+    (`semantics`): a flight that ends (``trace`` alone) under LTLf, and never for an INFINITE
+    task, since no flight that ends patrols (under LTLf ``G F a`` would only mean "end at a",
+    so every "go to a" flight would reward the patrol reading); a lasso (``trace`` then
+    ``cycle`` again and again) under infinite-trace LTL (`accepts_lasso`). Rewards and dev
+    scores that judge a formula by trajectories call this; `accepts` stays plain LTLf. Models
+    trained or selected before this rule (main 9ba6a90 and earlier) scored a recurrence on a
+    finite trajectory by LTLf."""
+    if cycle is not None:
+        return accepts_lasso(f, trace, cycle)
+    return semantics(f) == FINITE and accepts(f, trace)
+
+
 # --------------------------------------------------------------------------- infinite traces
 
 def semantics(f: Formula) -> str:
