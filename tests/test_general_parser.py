@@ -155,3 +155,30 @@ def test_a_finite_visit_rewards_the_visit_not_the_patrol() -> None:
                             positive=(Lasso((b,), (a, b)),), negative=(Lasso((a,), (b,)),))
     assert pattern_reward(patrol, "at_a F G", {"at_a"}) == 1.0
     assert pattern_reward(patrol, "at_a F", {"at_a"}) == pytest.approx(0.2)  # a, b, b, ... visits a
+
+
+def test_the_dev_score_counts_a_patrol_of_the_goal_wrong_for_a_flight_that_ends() -> None:
+    # "go to X" read as G F x: its plan ends at x, so plain goal accuracy passes it, but the
+    # row's flight ends and patrols nothing (ltl.is_run), as the pattern half already judges
+    from ltl_parser_node.data import Example, load_city_dir
+    from ltl_parser_node.model import Candidate
+    from ltl_parser_node.train import CityTask
+    from ltl_parser_node.train_general import DevSet
+    from ros_graph import shared_data
+
+    city = load_city_dir(shared_data("rss2020-osm", "austin"))
+    task = CityTask(city, load_environment(str(city.landmarks_path)))
+    goal = task.propositions[7]
+
+    class Reads:
+        def __init__(self, postfix: str):
+            self.postfix = postfix
+
+        def parse(self, utterance: str) -> list[Candidate]:
+            return [Candidate(self.postfix, 0.0)]
+
+    dev = DevSet([task], [[Example("go to it", (0, 7), None, "a")]], [], {})
+    visit, patrol = dev.scores(Reads(f"{goal} F"), 8), dev.scores(Reads(f"{goal} F G"), 8)
+    assert visit["goal_accuracy"] == visit["planned_goal_accuracy"] == visit["score"] == 1.0
+    assert patrol["planned_goal_accuracy"] == 1.0
+    assert patrol["goal_accuracy"] == patrol["score"] == patrol["cities"]["austin"] == 0.0

@@ -235,16 +235,32 @@ class DevSet:
         return sum(map(len, self.city_dev)) + len(self.patterns)
 
     def scores(self, parser: SemanticParser, beam: int) -> dict:
-        """Cities: dev goal accuracy and edit distance (averaged over cities); patterns: the
-        share of dev instructions whose top parse fits all their trajectories; "score" their
-        mean (the cities' alone without patterns)."""
+        """Cities: dev goal accuracy, a row counting only if its top reading is also a run of
+        the row's flight (`ltl.is_run`: a flight that ends is no run of a recurrence, though
+        the plan of a patrol of the goal ends there), and edit distance (averaged over cities;
+        "planned_goal_accuracy" is the plain one, Table IV's); patterns: the share of dev
+        instructions whose top parse fits all their trajectories; "score" their mean (the
+        cities' alone without patterns)."""
         per_city = {}
         for task, dev in zip(self.cities, self.city_dev):
             if dev:
-                per_city[task.data.city] = evaluate(parser, task.data, dev, task.env)
+                per_city[task.data.city] = _city_scores(parser, task, dev)
         scored = list(per_city.values())
-        goal = sum(r["goal_accuracy"] for r in scored) / max(1, len(scored))
-        edit = sum(r["edit_distance"] for r in scored) / max(1, len(scored))
+
+        def mean(key: str) -> float:
+            return sum(r[key] for r in scored) / max(1, len(scored))
+
+        goal = mean("goal_accuracy")
+        result = {"goal_accuracy": goal, "planned_goal_accuracy": mean("planned_goal_accuracy"),
+                  "edit_distance": mean("edit_distance"),
+                  "cities": {c: round(r["goal_accuracy"], 4) for c, r in per_city.items()},
+                  "score": goal}
+        if self.patterns:
+            patterns = self._patterns_consistent(parser, beam)
+            result.update(patterns_consistent=patterns, score=(goal + patterns) / 2)
+        return result
+
+    def _patterns_consistent(self, parser: SemanticParser, beam: int) -> float:
         fits = 0
         parser.network.eval()
         with torch.no_grad():
@@ -254,10 +270,19 @@ class DevSet:
                 found = bound.beam_search(inp, beam)
                 fits += bool(found) and pattern_reward(ex, found[0].postfix,
                                                        set(inp.text.mentioned)) == 1.0
-        patterns = fits / max(1, len(self.patterns))
-        return {"goal_accuracy": goal, "edit_distance": edit, "patterns_consistent": patterns,
-                "cities": {c: round(r["goal_accuracy"], 4) for c, r in per_city.items()},
-                "score": (goal + patterns) / 2 if self.patterns else goal}
+        return fits / len(self.patterns)
+
+
+def _city_scores(parser, task: CityTask, dev: Sequence[Example]) -> dict:
+    """`evaluate` of a city's dev rows, its goal accuracy counting a row only if the top
+    reading is a run of the row's flight ("planned_goal_accuracy": the plain one)."""
+    result = evaluate(parser, task.data, dev, task.env, rows=True)
+    rows = result.pop("rows")
+    right = sum(row["goal_correct"] and
+                ltl.is_run(ltl.parse_postfix(row["postfix"]), task.trace(ex.trajectory))
+                for ex, row in zip(dev, rows))
+    return {**result, "planned_goal_accuracy": result["goal_accuracy"],
+            "goal_accuracy": right / len(dev)}
 
 
 def train_general(data_dir: Path, patterns_dir: Path | None, out: Path, config: TrainConfig, *,
