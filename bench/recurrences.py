@@ -27,14 +27,16 @@ def recurrences(model: Path, city_dir: Path, split: str) -> tuple[int, int, Coun
         result = service.answer(ex.utterance)
         if result["error"] is None and \
                 ltl.semantics(ltl.parse_postfix(result["postfix"])) == ltl.INFINITE:
-            shapes[" ".join(t if t in ltl.OPERATORS else "x" for t in result["postfix"].split())] += 1
+            tokens = result["postfix"].split()
+            shapes[" ".join(t if t in ltl.OPERATORS else "x" for t in tokens)] += 1
     return sum(shapes.values()), len(rows), shapes
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--model", type=Path, required=True)
-    ap.add_argument("--city", type=Path, required=True, help="folder with landmarks.json, train.tsv")
+    ap.add_argument("--city", type=Path, required=True,
+                    help="folder with landmarks.json, train.tsv")
     ap.add_argument("--split", default="all", choices=("all", "train", "dev"))
     args = ap.parse_args()
     found, total, shapes = recurrences(args.model, args.city, args.split)

@@ -117,9 +117,9 @@ def distinct_readings(candidates: Sequence, limit: int = 1 + MAX_ALTERNATIVES,
     ("F (a & F (a & F b))" reads back as "F (a & F b)"), so the best reading says what the
     model read. With ``exclusive`` (a map whose states hold at most one proposition) readings
     are compared on the map (`semantics.equivalent(..., exclusive=True)`). Only the first
-    2 * limit candidates are compared. MONA gets READING_TIMEOUT_S per pair and is not asked once READINGS_BUDGET_S have
-    passed: a pair not shown equivalent in time counts as two meanings (one alternative too
-    many, never one lost)."""
+    2 * limit candidates are compared. MONA gets READING_TIMEOUT_S per pair and is not asked
+    once READINGS_BUDGET_S have passed: a pair not shown equivalent in time counts as two
+    meanings (one alternative too many, never one lost)."""
     deadline = time.monotonic() + READINGS_BUDGET_S
     kept: list[Meaning] = []
     for c in candidates[:2 * limit]:
