@@ -157,6 +157,19 @@ def test_a_finite_visit_rewards_the_visit_not_the_patrol() -> None:
     assert pattern_reward(patrol, "at_a F", {"at_a"}) == pytest.approx(0.2)  # a, b, b, ... visits a
 
 
+def test_a_reading_too_large_to_check_is_rejected_not_a_crash_or_a_hang() -> None:
+    # a candidate whose progression grows without end on a long flight (test_ltl's BLOW_UP):
+    # the pattern reward and a city reward count it as no run, in bounded time
+    from test_ltl import BLOW_UP
+    from ltl_parser_node.annotate import PatternExample
+    from ltl_parser_node.train_general import pattern_reward
+    long_flight = (frozenset(),) * 300 + (frozenset({"at_c"}),)
+    example = PatternExample("text", "map", "visit", "at_c F", positive=(long_flight,),
+                             negative=((frozenset(),),))
+    assert pattern_reward(example, "at_c F", {"at_c"}) == 1.0
+    assert pattern_reward(example, BLOW_UP, set()) == 0.0
+
+
 def test_the_dev_score_counts_a_patrol_of_the_goal_wrong_for_a_flight_that_ends() -> None:
     # "go to X" read as G F x: its plan ends at x, so plain goal accuracy passes it, but the
     # row's flight ends and patrols nothing (ltl.is_run), as the pattern half already judges

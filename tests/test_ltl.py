@@ -132,6 +132,37 @@ def test_empty_trace_is_rejected() -> None:
         ltl.accepts(A, [])
 
 
+# A decoded candidate's shape that stalled a training run inside `accepts` (runs/hel-h1, epoch 2):
+# seven disjunctions side by side are past MAX_CLAUSES, so the normal form gives up at every
+# step, and the until's progression adds two levels to the formula at every state (58 tokens,
+# within the decoder's 64).
+BLOW_UP = ("at_a F at_b F | at_c F U at_d F at_e F | & at_f F at_g F | & at_h F at_a at_b & F | & "
+           "at_d at_e & F at_f at_g & F | & at_a at_h & F at_b at_c & F | & at_c at_d & F "
+           "at_e at_h & F | &")
+
+
+def test_a_progression_that_grows_without_end_stops_with_a_typed_error_in_bounded_time() -> None:
+    import time
+    formula, trace = p(BLOW_UP), [set()] * 600  # a long flight over no landmark
+    started = time.process_time()
+    with pytest.raises(ltl.ProgressionTooLarge, match="grows past"):
+        ltl.accepts(formula, trace)
+    with pytest.raises(ltl.ProgressionTooLarge):
+        ltl.is_run(formula, trace)
+    assert time.process_time() - started < 5.0
+    assert ltl.formula_depth(ltl.progress(formula, set())) < 20  # one step is small
+    assert not ltl.too_large(formula)
+    assert ltl.too_large(_nested(ltl.MAX_PROGRESSION_DEPTH + 1))
+    assert not ltl.too_large(_nested(ltl.MAX_PROGRESSION_DEPTH))
+
+
+def _nested(levels: int) -> ltl.Formula:
+    f: ltl.Formula = A
+    for _ in range(levels - 1):
+        f = ("F", f)
+    return f
+
+
 # ----------------------------------------------------------------------------- decoding grammar
 
 def test_next_tokens_enforce_one_formula_within_budget() -> None:

@@ -163,6 +163,17 @@ def test_no_plan_says_why(loop, task, start, reason):
     assert reason in str(err.value)
 
 
+def test_a_task_whose_progression_grows_without_end_gets_a_planning_error() -> None:
+    # test_ltl's BLOW_UP along a corridor of 80 cells without a landmark: each step of the
+    # search progresses it further, until a progression is past ltl's limits
+    from test_ltl import BLOW_UP
+    corridor = [(i, i + 1, 1) for i in range(88)]
+    graph = labelled_graph(corridor, {81 + i: name for i, name in enumerate("ABCDEFGH")})
+    with pytest.raises(PlanningError, match="cannot be planned: a progression of the formula "
+                                            "grows past"):
+        plan(graph, BLOW_UP, 0, deadline=None)  # the limit, not a deadline, stops it
+
+
 def test_the_one_landmark_that_blocks_is_named(loop):
     loop.remove_edge(1, 2)  # now only A's side is cut: B is reached through C alone
     with pytest.raises(PlanningError, match="at_b is never reachable from cell 0 without "

@@ -203,7 +203,10 @@ class SailRewarder:
                  mentioned: set[str]) -> float:
         key = (index, postfix)
         if key not in self._cache:
-            self._cache[key] = self.reward(example, postfix, mentioned)
+            try:
+                self._cache[key] = self.reward(example, postfix, mentioned)
+            except ltl.ProgressionTooLarge:  # too large to check on the trace: rejected
+                self._cache[key] = 0.0
         return self._cache[key]
 
     def reward(self, example: SailExample, postfix: str, mentioned: set[str]) -> float:

@@ -115,7 +115,10 @@ def progression_equivalent(f: ltl.Formula, g: ltl.Formula, max_steps: int = MAX_
                 return False
             if met and stop_when_met:
                 continue
-            pair = (ltl.progress(a, letter), ltl.progress(b, letter))
+            try:
+                pair = (ltl.progress(a, letter), ltl.progress(b, letter))
+            except ltl.ProgressionTooLarge:
+                return None  # undecided here; MONA decides
             if pair[0] == pair[1] or pair in seen:
                 continue
             seen.add(pair)

@@ -118,7 +118,10 @@ class Rewarder:
     def __call__(self, index: int, example: Example, postfix: str, mentioned: set[str]) -> float:
         key = (index, postfix)
         if key not in self._cache:
-            self._cache[key] = self._reward(example, postfix, mentioned)
+            try:
+                self._cache[key] = self._reward(example, postfix, mentioned)
+            except ltl.ProgressionTooLarge:  # too large to check on the trace: rejected
+                self._cache[key] = 0.0
         return self._cache[key]
 
     def planned_landmarks(self, start: int, postfix: str) -> list[str] | None:

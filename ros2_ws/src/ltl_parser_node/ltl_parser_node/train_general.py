@@ -80,12 +80,16 @@ learned them as readily as the right one."""
 def pattern_reward(example: PatternExample, postfix: str, mentioned: set[str]) -> float:
     """1 for a formula that accepts every satisfying trajectory and rejects every breaking
     one (lassos under infinite-trace semantics: a patrol is what its cycle repeats); 0 if it
-    rejects a satisfying one; times BREAKING_ACCEPTED for each breaking one accepted, halved
-    for each named landmark left out and each token that ltl.simplify removes."""
+    rejects a satisfying one or cannot be checked on one (ltl.ProgressionTooLarge); times
+    BREAKING_ACCEPTED for each breaking one accepted, halved for each named landmark left out
+    and each token that ltl.simplify removes."""
     formula = ltl.parse_postfix(postfix)
-    if not all(holds(formula, t) for t in example.positive):
+    try:
+        if not all(holds(formula, t) for t in example.positive):
+            return 0.0
+        wrong = sum(holds(formula, t) for t in example.negative)
+    except ltl.ProgressionTooLarge:
         return 0.0
-    wrong = sum(holds(formula, t) for t in example.negative)
     simplest = len(ltl.to_postfix(ltl.simplify(formula)).split())
     return BREAKING_ACCEPTED ** wrong * 0.5 ** (len(mentioned - ltl.propositions(formula))
                                                 + max(0, len(postfix.split()) - simplest))
@@ -278,11 +282,18 @@ def _city_scores(parser, task: CityTask, dev: Sequence[Example]) -> dict:
     reading is a run of the row's flight ("planned_goal_accuracy": the plain one)."""
     result = evaluate(parser, task.data, dev, task.env, rows=True)
     rows = result.pop("rows")
-    right = sum(row["goal_correct"] and
-                ltl.is_run(ltl.parse_postfix(row["postfix"]), task.trace(ex.trajectory))
+    right = sum(row["goal_correct"] and _is_run(row["postfix"], task.trace(ex.trajectory))
                 for ex, row in zip(dev, rows))
     return {**result, "planned_goal_accuracy": result["goal_accuracy"],
             "goal_accuracy": right / len(dev)}
+
+
+def _is_run(postfix: str, trace: Sequence[set[str]]) -> bool:
+    """`ltl.is_run` of a reading, False when its progression is too large to check."""
+    try:
+        return ltl.is_run(ltl.parse_postfix(postfix), trace)
+    except ltl.ProgressionTooLarge:
+        return False
 
 
 def train_general(data_dir: Path, patterns_dir: Path | None, out: Path, config: TrainConfig, *,

@@ -42,7 +42,7 @@ from __future__ import annotations
 
 import re
 from functools import lru_cache
-from typing import Callable, Iterable, Mapping, Sequence, Union
+from typing import Callable, Iterable, Iterator, Mapping, Sequence, Union
 
 # Propositions are made from landmark names by the map's naming function (one home for it).
 from osm_map_server.propositions import PROPOSITION_PREFIX, proposition, slug  # noqa: F401
@@ -298,7 +298,7 @@ def progress(f: Formula, state: Iterable[str], check: Check | None = None) -> Fo
     """The formula that the rest of the trace must satisfy after a state (Table I).
 
     `check` is called now and then while the step's normal form is built; it may raise to
-    abandon the step (a planning deadline)."""
+    abandon the step (a planning deadline). Raises ProgressionTooLarge past the size limits."""
     g = simplify(f)
     return _step(g, propositions(g) & frozenset(state), check or _no_check)
 
@@ -307,12 +307,65 @@ _PROGRESSIONS: dict[tuple[Formula, frozenset[str]], Formula] = {}
 
 
 def _step(f: Formula, state: frozenset[str], check: Check) -> Formula:
-    """One progression step, in the Boolean normal form that keeps progressions finite (cached)."""
+    """One progression step, in the Boolean normal form that keeps progressions finite (cached).
+    Raises ProgressionTooLarge, caching nothing, when the step's result is past the limits."""
     key = (f, state)
     found = _PROGRESSIONS.get(key)
     if found is None:
-        found = _remember(_PROGRESSIONS, key, _normal(_progress(f, state), check))
+        found = _normal(_progress(f, state), check)
+        if too_large(found):
+            raise ProgressionTooLarge(f)
+        _remember(_PROGRESSIONS, key, found)
     return found
+
+
+MAX_PROGRESSION_SIZE = 20_000
+MAX_PROGRESSION_DEPTH = 100
+"""Limits on a progressed formula (operators and operands; levels of nesting). `_normal` keeps
+progressions small, but past MAX_CLAUSES it gives up and a step returns the formula as it
+stands; the next step then rebuilds that formula's whole Boolean skeleton and adds to it, so a
+task whose normal form keeps giving up (many disjunctions side by side, one of them an until)
+gains levels at every state of a long trace, without end. A decoded candidate did so inside
+`accepts` and stalled a training run. The planner plans within the same limits."""
+
+
+class ProgressionTooLarge(ValueError):
+    """A progression of a formula grew past MAX_PROGRESSION_SIZE or MAX_PROGRESSION_DEPTH: the
+    formula cannot be checked on (or planned for) that trace. Rewards count it as rejected."""
+
+    def __init__(self, progressed: Formula):
+        super().__init__(
+            f"a progression of the formula grows past {MAX_PROGRESSION_SIZE} operators and "
+            f"operands or {MAX_PROGRESSION_DEPTH} levels of nesting (the LTL normal form keeps "
+            f"at most {MAX_CLAUSES} clauses)")
+        self.progressed = progressed  # the formula of the step that went past them
+
+
+def _nodes(f: Formula) -> Iterator[tuple[Formula, int]]:
+    """Every node of a formula with its level (1 for the root), iteratively: safe at any depth."""
+    stack = [(f, 1)]
+    while stack:
+        g, level = stack.pop()
+        yield g, level
+        if isinstance(g, tuple):
+            stack.extend((a, level + 1) for a in g[1:])
+
+
+def formula_size(f: Formula) -> int:
+    """Operators and operands in a formula."""
+    return sum(1 for _ in _nodes(f))
+
+
+def formula_depth(f: Formula) -> int:
+    """Nesting depth of a formula: 1 for a proposition."""
+    return max(level for _, level in _nodes(f))
+
+
+def too_large(f: Formula) -> bool:
+    """Whether f is past MAX_PROGRESSION_SIZE or MAX_PROGRESSION_DEPTH; it walks at most
+    MAX_PROGRESSION_SIZE + 1 nodes, so it stays cheap on a formula of any size."""
+    return any(i >= MAX_PROGRESSION_SIZE or level > MAX_PROGRESSION_DEPTH
+               for i, (_, level) in enumerate(_nodes(f)))
 
 
 @lru_cache(maxsize=1 << 20)
@@ -479,7 +532,8 @@ def _last(f: Formula, state: frozenset[str]) -> bool:
 
 
 def accepts(f: Formula, trace: Sequence[Iterable[str]]) -> bool:
-    """Whether a finite, non-empty trace (a sequence of sets of true propositions) satisfies f."""
+    """Whether a finite, non-empty trace (a sequence of sets of true propositions) satisfies f.
+    Raises ProgressionTooLarge when f's progression along the trace grows past the limits."""
     if not trace:
         raise ValueError("a trace has at least one state")
     g = simplify(f)
@@ -500,7 +554,8 @@ def is_run(f: Formula, trace: Sequence[Iterable[str]],
     ``cycle`` again and again) under infinite-trace LTL (`accepts_lasso`). Rewards and dev
     scores that judge a formula by trajectories call this; `accepts` stays plain LTLf. Models
     trained or selected before this rule (main 9ba6a90 and earlier) scored a recurrence on a
-    finite trajectory by LTLf."""
+    finite trajectory by LTLf. Raises ProgressionTooLarge as `accepts` does; a reward counts
+    such a formula as no run."""
     if cycle is not None:
         return accepts_lasso(f, trace, cycle)
     return semantics(f) == FINITE and accepts(f, trace)

@@ -56,10 +56,10 @@ DEFAULT_DEADLINE_S = 2.0
 # a patrol is flown many times, its way in once.
 DEFAULT_CYCLE_WEIGHT = 10.0
 # Limits that keep the formula functions (recursive, like the formulas) far from Python's
-# recursion limit and every state cheap to hash: the task as written, and any progression.
+# recursion limit and every state cheap to hash: the task as written (any progression of it is
+# held to ltl.MAX_PROGRESSION_SIZE and ltl.MAX_PROGRESSION_DEPTH by ltl.progress).
 MAX_FORMULA_SIZE = 400
 MAX_FORMULA_DEPTH = 100
-MAX_PROGRESSION_SIZE = 20_000
 
 
 @dataclass
@@ -229,7 +229,7 @@ def _plan_lasso(index: "MapIndex", task: Formula, start: int, weight: float,
 
 def check_size(task: Formula) -> None:
     """PlanningError when a task is too long or nested too deeply to plan."""
-    size, depth = formula_size(task), formula_depth(task)
+    size, depth = ltl.formula_size(task), ltl.formula_depth(task)
     if size > MAX_FORMULA_SIZE:
         raise PlanningError(f"formula too long: {size} operators and operands "
                             f"(at most {MAX_FORMULA_SIZE})")
@@ -260,28 +260,6 @@ def as_formula(formula: Formula | str) -> Formula:
 def trace(graph: nx.Graph, cells: Iterable[int]) -> list[frozenset[str]]:
     """The trace of a path: each cell's label, in order."""
     return [frozenset(graph.nodes[c].get("props", NO_PROPS)) for c in cells]
-
-
-def formula_size(f: Formula) -> int:
-    """Operators and operands in a formula (iterative: safe for any depth)."""
-    size, stack = 0, [f]
-    while stack:
-        g = stack.pop()
-        size += 1
-        if isinstance(g, tuple):
-            stack.extend(g[1:])
-    return size
-
-
-def formula_depth(f: Formula) -> int:
-    """Nesting depth of a formula: 1 for a proposition (iterative: safe for any depth)."""
-    depth, stack = 0, [(f, 1)]
-    while stack:
-        g, level = stack.pop()
-        depth = max(depth, level)
-        if isinstance(g, tuple):
-            stack.extend((a, level + 1) for a in g[1:])
-    return depth
 
 
 def has_next(f: Formula) -> bool:
@@ -420,12 +398,6 @@ class _Product:
     def intern(self, f: Formula) -> int:
         fid = self._ids.get(f)
         if fid is None:
-            if formula_depth(f) > MAX_FORMULA_DEPTH or formula_size(f) > MAX_PROGRESSION_SIZE:
-                raise PlanningError(
-                    f"the formula {ltl.to_infix(self.formulas[self.task])} cannot be planned: "
-                    f"a progression of it grows past {MAX_PROGRESSION_SIZE} operators and "
-                    f"operands or {MAX_FORMULA_DEPTH} levels of nesting (the LTL normal form "
-                    f"keeps at most {ltl.MAX_CLAUSES} clauses)")
             fid = self._ids[f] = len(self.formulas)
             self.formulas.append(f)
         return fid
@@ -441,8 +413,12 @@ class _Product:
         key = (fid, label)
         nxt = self._next.get(key)
         if nxt is None:
-            nxt = self._next[key] = self.intern(ltl.progress(self.formulas[fid], label,
-                                                             self.check))
+            try:
+                progressed = ltl.progress(self.formulas[fid], label, self.check)
+            except ltl.ProgressionTooLarge as err:
+                raise PlanningError(f"the formula {ltl.to_infix(self.formulas[self.task])} "
+                                    f"cannot be planned: {err}") from err
+            nxt = self._next[key] = self.intern(progressed)
         return nxt
 
     def ends(self, fid: int, label: frozenset[str]) -> bool:
