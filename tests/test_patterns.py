@@ -412,6 +412,48 @@ def test_the_grammar_says_counts_orders_and_patrols_in_these_words(family, k, co
         assert any(words in t for t in texts), (family, words)
 
 
+# What may be said around the names of a list with no verb (written for this test).
+LIST_WORDS = {"and", "then", "first", "followed", "by", "after", "that", "finally", "lastly",
+              "next", "in", "the", "order", "i", "said", "one", "another", "this"}
+
+
+def _bare(text: str, names: list[str]) -> bool:
+    """Whether a phrasing is a list of the names and nothing else: no verb, no "avoid"."""
+    for name in names:
+        text = text.replace(name, " ")
+    return set(text.replace(",", " ").replace(".", " ").replace(";", " ").split()) <= LIST_WORDS
+
+
+@pytest.mark.parametrize("k", [2, 3, 5])
+def test_a_list_of_places_with_no_verb_is_said_only_as_a_route(k) -> None:
+    # "Alpha Hall, Beta Park, Gamma Pier" and "Alpha Hall and Beta Park" are routes in the order
+    # said (grammar's docstring): a phrasing of the sequence and of no other family
+    names = ["Alpha Hall", "Beta Park", "Gamma Pier", "Delta Dock", "Epsilon Inn"][:k]
+    bare = {}
+    for family in sorted(ann.LANG2LTL_FAMILIES + ("choice", "end_at", "stay")):
+        takes = P.FAMILIES[family].takes
+        if takes not in ("list", "pair") or takes == "pair" and k != 2:
+            continue
+        intent = grammar.PatternIntent(family, tuple(names))
+        texts = {grammar.render(intent, names, random.Random(i)) for i in range(1500)}
+        bare[family] = {t for t in texts if _bare(t, names)}
+    assert {f for f, said in bare.items() if said} == {"sequenced_visit"}, bare
+    assert ", ".join(names) in bare["sequenced_visit"]
+    assert " and ".join(names) in bare["sequenced_visit"] or k > 2
+
+
+def test_a_task_that_opens_with_a_name_is_not_run_on_from_an_avoid_clause() -> None:
+    # "keep away from Delta and Alpha, Beta" would make the stops more avoided places
+    rng = random.Random(3)
+    names = ["Alpha", "Beta"]
+    before_bare = {ann.said_before(rng, grammar.AVOID_BEFORE, "Alpha, Beta", names)
+                   for _ in range(200)}
+    assert before_bare and all(c.endswith(".") for c in before_bare), before_bare
+    before_verb = {ann.said_before(rng, grammar.AVOID_BEFORE, "visit Alpha, then Beta", names)
+                   for _ in range(400)}
+    assert "keep away from {x} and" in before_verb
+
+
 def test_focus_families_are_half_of_the_instructions() -> None:
     maps = [ann.random_map(random.Random(i), i) for i in range(2)]
     focus = ("ordered_visit", "exact_restricted_avoidance")

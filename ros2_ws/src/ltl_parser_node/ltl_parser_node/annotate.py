@@ -509,6 +509,17 @@ _LANDINGS = (", then land at {c}", " and finally land at {c}", ", and end at {c}
 _THENS = (", then ", " and then ", ", after that ", ", and next ", ". then ")
 
 
+def said_before(rng: random.Random, clauses: Sequence[str], task: str, names: Sequence[str],
+                ends: tuple[str, ...] = (".", ";")) -> str:
+    """A clause to say before the task. A task that opens with a landmark name (a bare list of
+    stops, a passive) gets only one that ends as `ends` says (its sentence, by default): after
+    "keep away from {x} and" or "without going through {x}," its names would read as more of
+    the avoided places, after "leave {s} and" as more places left."""
+    if task.startswith(tuple(names)):
+        clauses = [c for c in clauses if c.endswith(ends)]
+    return rng.choice(clauses)
+
+
 def _avoiding_on_the_first_leg(rng: random.Random, names: Sequence[str], avoided: str,
                                land: bool) -> str:
     """A route with the avoidance said after its first stop: "go to A while avoiding X, then
@@ -564,9 +575,9 @@ class PatternAnnotator:
             text, formula, order = self._flight(lmap)
             found = patterns.traces(rng, formula, order=order)
         else:
-            text, formula, order = self._pattern(lmap, family)
+            text, formula, order, names = self._pattern(lmap, family)
             if family in CONSTRAINED_FAMILIES and rng.random() < P_CONSTRAINED:
-                text, constraint = self._constrain(lmap, family, formula, text)
+                text, constraint = self._constrain(lmap, family, formula, text, names)
                 found = patterns.constrained_traces(rng, formula, constraint, order=order)
                 formula = ("&", formula, constraint)
             else:
@@ -586,9 +597,10 @@ class PatternAnnotator:
     def _say(self, lmap: LandmarkMap, props: Sequence[str]) -> list[str]:
         return [say_name(self.rng, lmap.variants[p]) for p in props]
 
-    def _pattern(self, lmap: LandmarkMap, family: str) -> tuple[str, ltl.Formula, list[str]]:
-        """A phrasing of the family over landmarks of the map, its formula and the landmarks
-        in the order the family takes them."""
+    def _pattern(self, lmap: LandmarkMap, family: str
+                 ) -> tuple[str, ltl.Formula, list[str], list[str]]:
+        """A phrasing of the family over landmarks of the map, its formula, the landmarks in
+        the order the family takes them and their names as said."""
         rng = self.rng
         build = patterns.FAMILIES[family]
         if build.takes == "count":
@@ -600,10 +612,11 @@ class PatternAnnotator:
             props = self._pick(lmap, rng.randint(low, high))
             intent = grammar.PatternIntent(family, tuple(props))
             formula = build.build(*((props,) if build.takes == "list" else props))
-        return grammar.render(intent, self._say(lmap, props), rng), formula, props
+        names = self._say(lmap, props)
+        return grammar.render(intent, names, rng), formula, props, names
 
-    def _constrain(self, lmap: LandmarkMap, family: str, task: ltl.Formula,
-                   text: str) -> tuple[str, ltl.Formula]:
+    def _constrain(self, lmap: LandmarkMap, family: str, task: ltl.Formula, text: str,
+                   names: Sequence[str]) -> tuple[str, ltl.Formula]:
         """The task's words with a clause keeping away from one or two other landmarks (the
         whole flight, or until one of the task's landmarks is reached), and that constraint."""
         rng = self.rng
@@ -617,7 +630,8 @@ class PatternAnnotator:
         avoided = rng.sample(others, 1 if rng.random() < 0.8 else 2)
         said = grammar.list_phrase(self._say(lmap, avoided), rng.choice(("and", "or")), rng)
         if rng.random() < P_AVOID_BEFORE_TASK:
-            text = sentence_case([rng.choice(grammar.AVOID_BEFORE).format(x=said), text])
+            text = sentence_case([said_before(rng, grammar.AVOID_BEFORE, text, names)
+                                  .format(x=said), text])
         else:
             text += grammar.avoid_after(rng).format(x=said)
         return text, patterns.global_avoidance(avoided)
@@ -644,13 +658,16 @@ class PatternAnnotator:
         formula = _route_formula(route, land)
         parts = [text]
         if start is not None:
-            parts.insert(0, rng.choice(_STARTS).format(s=say_name(rng, lmap.variants[start])))
+            # "from S, A, B" is fine: the start is where the route begins
+            parts.insert(0, said_before(rng, _STARTS, text, names, ends=(",", ";"))
+                         .format(s=say_name(rng, lmap.variants[start])))
             formula = ("&", start, formula)
         if avoid:
             said = grammar.list_phrase(self._say(lmap, avoid), rng.choice(("and", "or")), rng)
             where = rng.random()
             if where < 0.3:
-                parts.insert(0, rng.choice(grammar.AVOID_BEFORE).format(x=said))
+                parts.insert(0, said_before(rng, grammar.AVOID_BEFORE, text, names)
+                             .format(x=said))
             elif where < 0.55 and len(route) > 1:
                 parts[-1] = _avoiding_on_the_first_leg(rng, names, said, land)
             else:

@@ -5,9 +5,17 @@ from an evaluation set. Each family has phrasings in several shapes: imperative,
 ("X must be avoided"), negated ("do not go to B before A"), with the order said forwards or
 backwards ("B after A", "before B, go to A"), lists of one to five landmarks, counts in words or
 digits. Slots: {a} {b} landmarks, {L} a list joined with "and", {O} one joined with "or", {S}
-the landmarks as a sequence ("A, then B, then C"), {n} a count ("twice", "3 times"), and for
+the landmarks as a sequence ("A, then B, then C"), {C} a bare comma list ("A, B, C"), {n} a
+count ("twice", "3 times"), and for
 an order said pair by pair {N} what must not come early ("B before A or C before B") and {R}
 what must not come back early ("A again before B or B again before C").
+
+A list of places said with no verb ("Porthania, Kinopalatsi, Ateneum", "A and B", "A, then B")
+is a route: each place visited, in the order said (`sequenced_visit`). That is how a person
+reads out stops to a driver; it is never an avoidance, which English always says with a word
+("avoid", "never", "off limits"), and not a patrol, which needs "keep", "again" or "forever".
+Such bare lists are phrasings of the sequence families only, so that the trajectories teach that
+one reading.
 
 `Phrasing.utterance` renders one intent; the surface noise (openers, closers, case, articles,
 typos in names) comes from `annotate.Phraser`, which also writes landmark names.
@@ -55,6 +63,7 @@ TEMPLATES: dict[str, tuple[str, ...]] = {
         "{S} must be visited in this order", "visit {L}, in that sequence",
         "start with {S}", "your route is {S}", "I want you to {v} {S}",
         "{v} {S}. the order matters", "go to {S}, you may pass other places on the way",
+        "{C}", "{S}", "{L}", "{C}, one after another", "{L}, in the order I said",
     ),
     "sequenced_visit2": (
         "{v} {b} after {a}", "{v} {b} after visiting {a}", "after visiting {a}, {v} {b}",
@@ -71,6 +80,8 @@ TEMPLATES: dict[str, tuple[str, ...]] = {
         "{v} {b}; first, though, {v} {a}", "{v} {b} after first visiting {a}",
         "before you {v} {b}, {v} {a}", "{v} {a} on your way to {b}",
         "{v} {b}, stopping at {a} first", "{v} {b} but go to {a} before that",
+        "{a}, then {b}", "{a} and then {b}", "{a}, {b}", "{a} and {b}", "{a} first, then {b}",
+        "{a} followed by {b}",
     ),
     "ordered_visit": (
         "{v} {S}, and do not visit any of them before the one listed before it",
@@ -499,7 +510,7 @@ def render(intent: PatternIntent, names: Sequence[str], rng: random.Random) -> s
     template = rng.choice(templates_for(intent))
     slots = {"v": rng.choice(VISIT_VERBS),
              "L": list_phrase(names, "and", rng), "O": list_phrase(names, "or", rng),
-             "S": rng.choice(SEQUENCE_STYLES)(list(names), rng),
+             "S": rng.choice(SEQUENCE_STYLES)(list(names), rng), "C": ", ".join(names),
              "a": names[0], "b": names[1] if len(names) > 1 else names[0],
              "n": rng.choice(COUNT_WORDS.get(intent.count, ("once",)))}
     pairs = list(zip(names, names[1:]))
