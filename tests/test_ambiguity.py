@@ -10,6 +10,7 @@ from ltl_parser_node.interfaces import (AMBIGUITY_MARGIN, InstructionService, Me
 from ltl_parser_node.locations import models_dir
 from ltl_parser_node.model import Candidate
 from ltl_parser_node.semantics import fly_alike, named_start
+from ltl_planner_node import ltl
 from osm_map_server.environment import load_environment
 
 NAMES = {"at_a": "A", "at_b": "B", "at_c": "C"}
@@ -72,8 +73,12 @@ def test_an_instruction_read_confidently_is_not_flagged(helsinki_service) -> Non
 
 
 def test_a_bare_list_of_places_is_flagged_with_its_other_readings(helsinki_service) -> None:
-    said = helsinki_service.answer("Porthania, Kinopalatsi, Ateneum")  # visit? patrol? avoid?
+    said = helsinki_service.answer("Porthania, Kinopalatsi, Ateneum")  # a route? a visit?
     assert said["error"] is None and said["ambiguous"], said
+    # whichever it reads, a list of places is where to go, never where not to go
+    # (grammar's docstring): the flight over the three in the order said is one of its runs
+    route = [set(), {"at_porthania"}, set(), {"at_kinopalatsi"}, set(), {"at_ateneum"}]
+    assert ltl.accepts(ltl.parse_postfix(said["postfix"]), route), said
     rival = said["alternatives"][0]
     assert said["score"] - rival["score"] < AMBIGUITY_MARGIN and rival["readback"]
     assert not fly_alike(said["postfix"], rival["postfix"], exclusive=True)

@@ -421,7 +421,8 @@ def _bare(text: str, names: list[str]) -> bool:
     """Whether a phrasing is a list of the names and nothing else: no verb, no "avoid"."""
     for name in names:
         text = text.replace(name, " ")
-    return set(text.replace(",", " ").replace(".", " ").replace(";", " ").split()) <= LIST_WORDS
+    words = text.replace(",", " ").replace(".", " ").replace(";", " ").lower().split()
+    return set(words) <= LIST_WORDS
 
 
 @pytest.mark.parametrize("k", [2, 3, 5])
@@ -440,6 +441,18 @@ def test_a_list_of_places_with_no_verb_is_said_only_as_a_route(k) -> None:
     assert {f for f, said in bare.items() if said} == {"sequenced_visit"}, bare
     assert ", ".join(names) in bare["sequenced_visit"]
     assert " and ".join(names) in bare["sequenced_visit"] or k > 2
+
+
+def test_a_bare_share_says_that_share_of_sequences_as_bare_lists_and_no_other_family() -> None:
+    names = ["Alpha Hall", "Beta Park", "Gamma Pier"]
+    for k in (2, 3):
+        route = grammar.PatternIntent("sequenced_visit", tuple(names[:k]))
+        said = [grammar.render(route, names[:k], random.Random(i), bare_share=0.4)
+                for i in range(1000)]
+        assert 0.35 < sum(_bare(t, names[:k]) for t in said) / len(said) < 0.45, k
+    visit = grammar.PatternIntent("visit", tuple(names))
+    assert not any(_bare(grammar.render(visit, names, random.Random(i), bare_share=1.0), names)
+                   for i in range(200))
 
 
 def test_a_task_that_opens_with_a_name_is_not_run_on_from_an_avoid_clause() -> None:

@@ -544,7 +544,8 @@ def _route_formula(props: Sequence[str], land: bool) -> ltl.Formula:
 class PatternAnnotator:
     """Writes synthetic instructions of every mission pattern over many maps' landmarks."""
 
-    def __init__(self, maps: Sequence[LandmarkMap], seed: int, focus: Sequence[str] = ()):
+    def __init__(self, maps: Sequence[LandmarkMap], seed: int, focus: Sequence[str] = (),
+                 bare_share: float | None = None):
         if not maps:
             raise ValueError("the pattern annotator needs at least one map")
         unknown = sorted(set(focus) - set(patterns.FAMILIES))
@@ -553,6 +554,7 @@ class PatternAnnotator:
                              f"{sorted(patterns.FAMILIES)})")
         self.maps = list(maps)
         self.focus = tuple(focus)
+        self.bare_share = bare_share  # grammar.render's: how often a sequence is a bare list
         self.rng = random.Random(f"patterns:{seed}")
 
     def examples(self, n: int) -> list[PatternExample]:
@@ -613,7 +615,7 @@ class PatternAnnotator:
             intent = grammar.PatternIntent(family, tuple(props))
             formula = build.build(*((props,) if build.takes == "list" else props))
         names = self._say(lmap, props)
-        return grammar.render(intent, names, rng), formula, props, names
+        return grammar.render(intent, names, rng, self.bare_share), formula, props, names
 
     def _constrain(self, lmap: LandmarkMap, family: str, task: ltl.Formula, text: str,
                    names: Sequence[str]) -> tuple[str, ltl.Formula]:
@@ -650,11 +652,12 @@ class PatternAnnotator:
         if land and len(route) > 1:
             head = grammar.render(grammar.PatternIntent("sequenced_visit" if len(route) > 2
                                                         else "visit", tuple(route[:-1])),
-                                  names[:-1], rng)
+                                  names[:-1], rng, self.bare_share)
             text = head + rng.choice(_LANDINGS).format(c=names[-1])
         else:
             family = "end_at" if land else ("visit" if len(route) == 1 else "sequenced_visit")
-            text = grammar.render(grammar.PatternIntent(family, tuple(route)), names, rng)
+            text = grammar.render(grammar.PatternIntent(family, tuple(route)), names, rng,
+                                  self.bare_share)
         formula = _route_formula(route, land)
         parts = [text]
         if start is not None:
@@ -710,14 +713,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--focus", default="", metavar="FAMILIES",
                         help="with --patterns: comma-separated families that half of the "
                              "instructions are drawn from (the other half from all)")
+    parser.add_argument("--bare-share", type=float, metavar="P",
+                        help="with --patterns: say a sequence as a bare list of its places "
+                             "(\"A, B, C\") with probability P (default: one of its phrasings)")
     args = parser.parse_args(argv)
     if args.patterns is not None:
         if args.patterns < 1:
             parser.error("--patterns must be at least 1")
+        if args.bare_share is not None and not 0.0 <= args.bare_share <= 1.0:
+            parser.error("--bare-share must be a probability, from 0 to 1")
         maps = pattern_maps(args.random_maps, seed=args.seed)
         try:
             annotator = PatternAnnotator(maps, args.seed,
-                                         [f for f in args.focus.split(",") if f])
+                                         [f for f in args.focus.split(",") if f],
+                                         args.bare_share)
         except ValueError as exc:
             parser.error(str(exc))
         examples = annotator.examples(args.patterns)

@@ -63,7 +63,6 @@ TEMPLATES: dict[str, tuple[str, ...]] = {
         "{S} must be visited in this order", "visit {L}, in that sequence",
         "start with {S}", "your route is {S}", "I want you to {v} {S}",
         "{v} {S}. the order matters", "go to {S}, you may pass other places on the way",
-        "{C}", "{S}", "{L}", "{C}, one after another", "{L}, in the order I said",
     ),
     "sequenced_visit2": (
         "{v} {b} after {a}", "{v} {b} after visiting {a}", "after visiting {a}, {v} {b}",
@@ -80,8 +79,6 @@ TEMPLATES: dict[str, tuple[str, ...]] = {
         "{v} {b}; first, though, {v} {a}", "{v} {b} after first visiting {a}",
         "before you {v} {b}, {v} {a}", "{v} {a} on your way to {b}",
         "{v} {b}, stopping at {a} first", "{v} {b} but go to {a} before that",
-        "{a}, then {b}", "{a} and then {b}", "{a}, {b}", "{a} and {b}", "{a} first, then {b}",
-        "{a} followed by {b}",
     ),
     "ordered_visit": (
         "{v} {S}, and do not visit any of them before the one listed before it",
@@ -400,6 +397,15 @@ TEMPLATES: dict[str, tuple[str, ...]] = {
 """The phrasings of each family; a family with a "2" twin has phrasings that need exactly two
 landmarks (the twin is used for pairs besides the list phrasings), "visit1" is visit of one."""
 
+BARE: dict[str, tuple[str, ...]] = {
+    "sequenced_visit": ("{C}", "{S}", "{L}", "{C}, one after another", "{L}, in the order I said"),
+    "sequenced_visit2": ("{a}, then {b}", "{a} and then {b}", "{a}, {b}", "{a} and {b}",
+                         "{a} first, then {b}", "{a} followed by {b}"),
+}
+"""A route said as a bare list of its stops, with no verb (the module docstring says why it is a
+route). By default these are among their family's other phrasings (about one in four or five);
+`render`'s bare_share says them with a share of their own (`ltl-annotate --bare-share`)."""
+
 AVOID_AFTER: dict[str, tuple[str, ...]] = {
     "but": (", but never fly over {x}", " but never fly over {x}", ", but avoid {x}",
             " but avoid {x}", ", but stay away from {x}", " but don't go near {x}",
@@ -492,22 +498,39 @@ class PatternIntent:
     count: int = 0
 
 
-def templates_for(intent: PatternIntent) -> tuple[str, ...]:
-    """The phrasings that fit the intent's family and number of landmarks."""
+def templates_for(intent: PatternIntent, bare: bool = True) -> tuple[str, ...]:
+    """The phrasings that fit the intent's family and number of landmarks (without the bare
+    lists unless `bare`)."""
     family, k = intent.family, len(intent.names)
+
+    def said(key: str) -> tuple[str, ...]:
+        return TEMPLATES[key] + (BARE.get(key, ()) if bare else ())
+
     if family == "visit" and k == 1:
         return TEMPLATES["visit1"] + TEMPLATES["visit"][:4]
-    pair = TEMPLATES.get(f"{family}2", ())
-    if k == 2 and pair:
-        return pair + TEMPLATES[family]
+    if k == 2 and f"{family}2" in TEMPLATES:
+        return said(f"{family}2") + said(family)
     if family == "choice" and k != 2:
         return tuple(t for t in TEMPLATES[family] if "{b}" not in t)
-    return TEMPLATES[family]
+    return said(family)
 
 
-def render(intent: PatternIntent, names: Sequence[str], rng: random.Random) -> str:
-    """One phrasing of the intent with the given (already spoken) names."""
-    template = rng.choice(templates_for(intent))
+def bare_templates(intent: PatternIntent) -> tuple[str, ...]:
+    """The intent's phrasings as a bare list of places (lists of two or more, sequences)."""
+    if len(intent.names) < 2:
+        return ()
+    pair = BARE.get(f"{intent.family}2", ()) if len(intent.names) == 2 else ()
+    return pair + BARE.get(intent.family, ())
+
+
+def render(intent: PatternIntent, names: Sequence[str], rng: random.Random,
+           bare_share: float | None = None) -> str:
+    """One phrasing of the intent with the given (already spoken) names. With `bare_share`, an
+    intent that has bare-list phrasings is said as one of them with that probability, and else
+    by one of the others; without, the bare lists are among the others."""
+    bare = bare_templates(intent) if bare_share is not None else ()
+    template = rng.choice(bare if bare and rng.random() < bare_share
+                          else templates_for(intent, bare=bare_share is None))
     slots = {"v": rng.choice(VISIT_VERBS),
              "L": list_phrase(names, "and", rng), "O": list_phrase(names, "or", rng),
              "S": rng.choice(SEQUENCE_STYLES)(list(names), rng), "C": ", ".join(names),
