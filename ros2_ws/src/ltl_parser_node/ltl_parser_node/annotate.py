@@ -509,6 +509,17 @@ _LANDINGS = (", then land at {c}", " and finally land at {c}", ", and end at {c}
 _THENS = (", then ", " and then ", ", after that ", ", and next ", ". then ")
 
 
+def said_before(rng: random.Random, clauses: Sequence[str], task: str, names: Sequence[str],
+                ends: tuple[str, ...] = (".", ";")) -> str:
+    """A clause to say before the task. A task that opens with a landmark name (a bare list of
+    stops, a passive) gets only one that ends as `ends` says (its sentence, by default): after
+    "keep away from {x} and" or "without going through {x}," its names would read as more of
+    the avoided places, after "leave {s} and" as more places left."""
+    if task.startswith(tuple(names)):
+        clauses = [c for c in clauses if c.endswith(ends)]
+    return rng.choice(clauses)
+
+
 def _avoiding_on_the_first_leg(rng: random.Random, names: Sequence[str], avoided: str,
                                land: bool) -> str:
     """A route with the avoidance said after its first stop: "go to A while avoiding X, then
@@ -533,7 +544,8 @@ def _route_formula(props: Sequence[str], land: bool) -> ltl.Formula:
 class PatternAnnotator:
     """Writes synthetic instructions of every mission pattern over many maps' landmarks."""
 
-    def __init__(self, maps: Sequence[LandmarkMap], seed: int, focus: Sequence[str] = ()):
+    def __init__(self, maps: Sequence[LandmarkMap], seed: int, focus: Sequence[str] = (),
+                 bare_share: float | None = None):
         if not maps:
             raise ValueError("the pattern annotator needs at least one map")
         unknown = sorted(set(focus) - set(patterns.FAMILIES))
@@ -542,6 +554,7 @@ class PatternAnnotator:
                              f"{sorted(patterns.FAMILIES)})")
         self.maps = list(maps)
         self.focus = tuple(focus)
+        self.bare_share = bare_share  # grammar.render's: how often a sequence is a bare list
         self.rng = random.Random(f"patterns:{seed}")
 
     def examples(self, n: int) -> list[PatternExample]:
@@ -564,9 +577,9 @@ class PatternAnnotator:
             text, formula, order = self._flight(lmap)
             found = patterns.traces(rng, formula, order=order)
         else:
-            text, formula, order = self._pattern(lmap, family)
+            text, formula, order, names = self._pattern(lmap, family)
             if family in CONSTRAINED_FAMILIES and rng.random() < P_CONSTRAINED:
-                text, constraint = self._constrain(lmap, family, formula, text)
+                text, constraint = self._constrain(lmap, family, formula, text, names)
                 found = patterns.constrained_traces(rng, formula, constraint, order=order)
                 formula = ("&", formula, constraint)
             else:
@@ -586,9 +599,10 @@ class PatternAnnotator:
     def _say(self, lmap: LandmarkMap, props: Sequence[str]) -> list[str]:
         return [say_name(self.rng, lmap.variants[p]) for p in props]
 
-    def _pattern(self, lmap: LandmarkMap, family: str) -> tuple[str, ltl.Formula, list[str]]:
-        """A phrasing of the family over landmarks of the map, its formula and the landmarks
-        in the order the family takes them."""
+    def _pattern(self, lmap: LandmarkMap, family: str
+                 ) -> tuple[str, ltl.Formula, list[str], list[str]]:
+        """A phrasing of the family over landmarks of the map, its formula, the landmarks in
+        the order the family takes them and their names as said."""
         rng = self.rng
         build = patterns.FAMILIES[family]
         if build.takes == "count":
@@ -600,10 +614,11 @@ class PatternAnnotator:
             props = self._pick(lmap, rng.randint(low, high))
             intent = grammar.PatternIntent(family, tuple(props))
             formula = build.build(*((props,) if build.takes == "list" else props))
-        return grammar.render(intent, self._say(lmap, props), rng), formula, props
+        names = self._say(lmap, props)
+        return grammar.render(intent, names, rng, self.bare_share), formula, props, names
 
-    def _constrain(self, lmap: LandmarkMap, family: str, task: ltl.Formula,
-                   text: str) -> tuple[str, ltl.Formula]:
+    def _constrain(self, lmap: LandmarkMap, family: str, task: ltl.Formula, text: str,
+                   names: Sequence[str]) -> tuple[str, ltl.Formula]:
         """The task's words with a clause keeping away from one or two other landmarks (the
         whole flight, or until one of the task's landmarks is reached), and that constraint."""
         rng = self.rng
@@ -617,7 +632,8 @@ class PatternAnnotator:
         avoided = rng.sample(others, 1 if rng.random() < 0.8 else 2)
         said = grammar.list_phrase(self._say(lmap, avoided), rng.choice(("and", "or")), rng)
         if rng.random() < P_AVOID_BEFORE_TASK:
-            text = sentence_case([rng.choice(grammar.AVOID_BEFORE).format(x=said), text])
+            text = sentence_case([said_before(rng, grammar.AVOID_BEFORE, text, names)
+                                  .format(x=said), text])
         else:
             text += grammar.avoid_after(rng).format(x=said)
         return text, patterns.global_avoidance(avoided)
@@ -636,21 +652,25 @@ class PatternAnnotator:
         if land and len(route) > 1:
             head = grammar.render(grammar.PatternIntent("sequenced_visit" if len(route) > 2
                                                         else "visit", tuple(route[:-1])),
-                                  names[:-1], rng)
+                                  names[:-1], rng, self.bare_share)
             text = head + rng.choice(_LANDINGS).format(c=names[-1])
         else:
             family = "end_at" if land else ("visit" if len(route) == 1 else "sequenced_visit")
-            text = grammar.render(grammar.PatternIntent(family, tuple(route)), names, rng)
+            text = grammar.render(grammar.PatternIntent(family, tuple(route)), names, rng,
+                                  self.bare_share)
         formula = _route_formula(route, land)
         parts = [text]
         if start is not None:
-            parts.insert(0, rng.choice(_STARTS).format(s=say_name(rng, lmap.variants[start])))
+            # "from S, A, B" is fine: the start is where the route begins
+            parts.insert(0, said_before(rng, _STARTS, text, names, ends=(",", ";"))
+                         .format(s=say_name(rng, lmap.variants[start])))
             formula = ("&", start, formula)
         if avoid:
             said = grammar.list_phrase(self._say(lmap, avoid), rng.choice(("and", "or")), rng)
             where = rng.random()
             if where < 0.3:
-                parts.insert(0, rng.choice(grammar.AVOID_BEFORE).format(x=said))
+                parts.insert(0, said_before(rng, grammar.AVOID_BEFORE, text, names)
+                             .format(x=said))
             elif where < 0.55 and len(route) > 1:
                 parts[-1] = _avoiding_on_the_first_leg(rng, names, said, land)
             else:
@@ -693,14 +713,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--focus", default="", metavar="FAMILIES",
                         help="with --patterns: comma-separated families that half of the "
                              "instructions are drawn from (the other half from all)")
+    parser.add_argument("--bare-share", type=float, metavar="P",
+                        help="with --patterns: say a sequence as a bare list of its places "
+                             "(\"A, B, C\") with probability P (default: one of its phrasings)")
     args = parser.parse_args(argv)
     if args.patterns is not None:
         if args.patterns < 1:
             parser.error("--patterns must be at least 1")
+        if args.bare_share is not None and not 0.0 <= args.bare_share <= 1.0:
+            parser.error("--bare-share must be a probability, from 0 to 1")
         maps = pattern_maps(args.random_maps, seed=args.seed)
         try:
             annotator = PatternAnnotator(maps, args.seed,
-                                         [f for f in args.focus.split(",") if f])
+                                         [f for f in args.focus.split(",") if f],
+                                         args.bare_share)
         except ValueError as exc:
             parser.error(str(exc))
         examples = annotator.examples(args.patterns)
