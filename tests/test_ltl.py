@@ -244,6 +244,21 @@ def test_constants_fold_under_temporal_operators() -> None:
     assert ltl.simplify(p("true X")) == ("X", TRUE)  # at the last state X true is false
 
 
+def test_an_until_that_waits_again_for_its_own_target_folds() -> None:
+    # the served Helsinki parser once read "visit A but not before P" as ((!a U p) U p) U p
+    assert ltl.simplify(p("at_a ! at_b U at_b U at_b U")) == ("U", ("!", A), B)
+    for strong, weak in (("U", "W"), ("R", "M")):  # the outer one is strong if either is
+        for inner, outer in ((strong, strong), (strong, weak), (weak, strong), (weak, weak)):
+            folded = ltl.simplify((outer, (inner, A, B), B))
+            assert folded == (strong if strong in (inner, outer) else weak, A, B)
+            rng = random.Random(inner + outer)
+            for _ in range(300):
+                trace = [set(rng.sample([A, B], rng.randint(0, 2)))
+                         for _ in range(rng.randint(1, 6))]
+                assert ltl.accepts((outer, (inner, A, B), B), trace) == ltl.accepts(folded, trace)
+    assert ltl.simplify(p("at_a at_b U at_c U")) == ("U", ("U", A, B), "at_c")  # other target
+
+
 def test_progressions_of_nested_until_stay_finite() -> None:
     g = ltl.simplify(p("at_a at_b & F G true G at_a at_c U U at_c at_a & G U U"))
     seen = set()

@@ -448,6 +448,12 @@ def _temporal(op: str, *args: Formula, finite: bool = True) -> Formula:
         return right
     if left == top:
         return _temporal(reach, right, finite=finite) if first_kind else top
+    family = ("U", "W") if op in ("U", "W") else ("R", "M")
+    if isinstance(left, tuple) and left[0] in family and left[2] == right:
+        # (a U b) U b = a U b: the inner until already waits for the same b; the outer one is
+        # strong if either is (W, and the duals R and M, alike; on finite and infinite traces)
+        kind = family[0] if family[0] in (op, left[0]) else family[1]
+        return _temporal(kind, left[1], right, finite=finite)
     return (op, left, right)
 
 
