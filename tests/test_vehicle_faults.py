@@ -62,6 +62,17 @@ def test_a_reboot_mid_upload_is_recognised_and_the_start_begins_again(spawn, tmp
     assert any("starting the mission over" in line for line in said), said
 
 
+def test_after_a_reboot_the_start_over_waits_for_the_new_gps_fix(spawn, tmp_path) -> None:
+    """A restarted vehicle has no fix for a while (60 simulated s, 1.2 s at speedup 50) and
+    refuses GUIDED until it has one: the position heard before the restart must not count."""
+    address, _ = start_sitl(spawn, "--speedup", "50", "--reboot-after-items", "10",
+                            "--gps-delay", "60")
+    done = fly(address, twenty_waypoints(tmp_path))
+    assert done.returncode == 0, done.stderr + done.stdout
+    assert reached(done) == list(range(1, 23))
+    assert any("starting the mission over" in line for line in logs(done))
+
+
 @pytest.mark.parametrize("seed", [11, 12])
 def test_twenty_waypoints_complete_at_forty_percent_loss_each_way(spawn, tmp_path, seed) -> None:
     """Commands are confirmed by the mode and arming the heartbeats show when their acks are

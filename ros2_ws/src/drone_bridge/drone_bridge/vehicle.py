@@ -382,6 +382,9 @@ class Vehicle:
         self.reboots += 1
         self.reboot_reason = f"the vehicle restarted: {why}"
         self._expected_mode = None
+        # Its position from before the restart is stale: a restarted ArduCopter refuses GUIDED
+        # until its new fix, so the sequence's start over waits for the next position report.
+        self.telemetry.lat = self.telemetry.lon = None
         self.log(self.reboot_reason)
 
     def _mark_reached(self, seq: int) -> None:
