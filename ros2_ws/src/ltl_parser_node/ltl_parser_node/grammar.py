@@ -6,9 +6,9 @@ from an evaluation set. Each family has phrasings in several shapes: imperative,
 backwards ("B after A", "before B, go to A"), lists of one to five landmarks, counts in words or
 digits. Slots: {a} {b} landmarks, {L} a list joined with "and", {O} one joined with "or", {S}
 the landmarks as a sequence ("A, then B, then C"), {C} a bare comma list ("A, B, C"), {n} a
-count ("twice", "3 times"), and for
-an order said pair by pair {N} what must not come early ("B before A or C before B") and {R}
-what must not come back early ("A again before B or B again before C").
+count ("twice", "3 times"), and for an order said pair by pair {N} what must not come early
+("B before A or C before B") and {R} what must not come back early ("A again before B or B
+again before C").
 
 A list of places said with no verb ("Porthania, Kinopalatsi, Ateneum", "A and B", "A, then B")
 is a route: each place visited, in the order said (`sequenced_visit`). That is how a person
