@@ -136,6 +136,21 @@ def test_proposals_hold_every_family_over_the_named_landmarks() -> None:
                 assert ltl.to_postfix(formula) in proposed, family.name
 
 
+@pytest.mark.parametrize("family", ["ordered_visit", "strictly_ordered_visit"])
+def test_an_order_said_back_to_front_is_offered_to_the_search(family) -> None:
+    # "go to Beta, but not before Alpha" names Beta first: unless the search is offered the
+    # order Alpha, Beta, the best-rewarded reading it has is a wrong one (the sequence, !b U a)
+    from ltl_parser_node.train_general import pattern_reward
+    formula = P.FAMILIES[family].build([A, B])
+    found = P.traces(random.Random(0), formula, order=[A, B])
+    example = ann.PatternExample("go to beta, but not before alpha", "map", family,
+                                 ltl.to_postfix(formula), found.positive, found.negative)
+    named_first_to_last = [B, A]
+    rewards = [pattern_reward(example, p, {A, B})
+               for p in P.proposals(named_first_to_last, max_tokens=64)]
+    assert max(rewards) == 1.0
+
+
 @pytest.fixture(scope="module")
 def pattern_examples():
     maps = [ann.random_map(random.Random(i), i) for i in range(3)]

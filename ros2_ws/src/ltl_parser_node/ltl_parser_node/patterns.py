@@ -180,10 +180,14 @@ class Family:
     build: Callable[..., Formula]
 
     def instances(self, ps: Sequence[str]) -> list[Formula]:
-        """The family over the given landmarks: lists in the order given, the first two as a
-        pair both ways, counts 1..MAX_COUNT of the first landmark."""
+        """The family over the given landmarks: lists in the order given and reversed, the
+        first two as a pair both ways, counts 1..MAX_COUNT of the first landmark. A list is
+        also taken back to front because English names the later stop first as often as not
+        ("B, but not before A", "B only after A"): in the order named only, the training
+        search was never offered the ordered visit of such a phrasing, and the model learned
+        the best-rewarded reading it was offered (the sequence, or `!b U a`)."""
         if self.takes == "list":
-            return [self.build(ps)]
+            return [self.build(ps)] + ([self.build(ps[::-1])] if len(ps) > 1 else [])
         if self.takes == "pair":
             return [self.build(a, b) for a, b in itertools.permutations(ps[:2], 2)]
         if self.takes == "count":
@@ -214,9 +218,10 @@ FAMILIES: dict[str, Family] = {f.name: f for f in (
 
 
 def proposals(mentioned: Sequence[str], max_tokens: int) -> list[str]:
-    """Every family over the named landmarks (lists in the order named; with a landmark said
-    last also avoided or ended at), as postfix within max_tokens: the training search's
-    hypotheses, each still to be rewarded by the trajectories."""
+    """Every family over the named landmarks (`Family.instances`: lists in the order named and
+    reversed; with a landmark said last also avoided or ended at), as postfix within
+    max_tokens: the training search's hypotheses, each still to be rewarded by the
+    trajectories."""
     if not mentioned:
         return []
     out: set[Formula] = set()
