@@ -427,6 +427,18 @@ def test_the_grammar_says_counts_orders_and_patrols_in_these_words(family, k, co
         assert any(words in t for t in texts), (family, words)
 
 
+def test_avoiding_a_place_until_another_is_said_with_every_verb_of_going_there() -> None:
+    # "don't <go there> A until B" is the avoidance whatever the verb of going there; only a
+    # verb of leaving or staying makes it a wait (a U b). Said with four verbs only (go to,
+    # visit, enter, go near), the served model read an unseen one as the wait or a sequence.
+    names = ["Alpha Hall", "Beta Park"]
+    intent = grammar.PatternIntent("past_avoidance", tuple(names))
+    texts = {grammar.render(intent, names, random.Random(i)) for i in range(3000)}
+    negated = [t for t in texts if t.lower().startswith(("don't", "do not", "never", "you must"))]
+    for verb in grammar.VISIT_VERBS:
+        assert any(f"{verb} Alpha Hall" in t for t in negated), verb
+
+
 # What may be said around the names of a list with no verb (written for this test).
 LIST_WORDS = {"and", "then", "first", "followed", "by", "after", "that", "finally", "lastly",
               "next", "in", "the", "order", "i", "said", "one", "another", "this"}

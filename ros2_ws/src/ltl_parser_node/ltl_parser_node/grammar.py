@@ -155,6 +155,9 @@ TEMPLATES: dict[str, tuple[str, ...]] = {
         "{a} has to precede {b}, and {b} has to be reached",
         "{v} {b}, not earlier than {a}", "{b} comes only after {a}, and {b} must come",
         "do not reach {b} until {a} is behind you, and then {v} {b}",
+        "{v} {b}, as long as {a} comes first", "{v} {b}, but save it for after {a}",
+        "{v} {b}, provided you have already been to {a}",
+        "{v} {b} after {a} is done, and not any earlier",
     ),
     "strictly_ordered_visit": (
         "{v} {S}, visiting each only once before moving on to the next",
@@ -325,6 +328,14 @@ TEMPLATES: dict[str, tuple[str, ...]] = {
         "you may not enter {a} before reaching {b}",
         "don't enter {a} until you've been to {b}", "{a} is forbidden until you have been to {b}",
         "only once you have visited {b} may you go to {a}; do visit {b}",
+        "don't {v} {a} until you have been to {b}", "do not {v} {a} before {b} has been visited",
+        "you must not {v} {a} until {b} is reached", "never {v} {a} until after {b}",
+        "until {b} is behind you, do not {v} {a}",
+        "{b} first, and only then may you go to {a} if you want",
+        "make sure you have visited {b} before you ever {v} {a}",
+        "put off going to {a} until you reach {b}", "not a single visit to {a} before {b}",
+        "whether or not you {v} {a}, don't do it before {b}, and do get to {b}",
+        "wait until you have been to {b} before you {v} {a}",
     ),
     "future_avoidance": (
         "after visiting {a}, never visit {b}", "once you have been to {a}, avoid {b}",
@@ -392,6 +403,8 @@ TEMPLATES: dict[str, tuple[str, ...]] = {
         "remain in {a} till {b}", "stay in {a} and then go to {b}, not leaving {a} before",
         "be at {a} the whole time until {b}", "stay at {a} up until {b}",
         "wait in {a} until it is time to go to {b}",
+        "don't move away from {a} until you go to {b}",
+        "hold position at {a} until you head to {b}", "linger at {a} until you move on to {b}",
     ),
 }
 """The phrasings of each family; a family with a "2" twin has phrasings that need exactly two
