@@ -198,7 +198,7 @@ def test_describe_reads_back_in_english() -> None:
     names = {"at_mit_museum": "MIT Museum", "at_middlesex_lounge": "Middlesex Lounge",
              "at_bytes": "Bytes"}
     assert ltl.describe(f, names) == (
-        "at MIT Museum, then eventually at Middlesex Lounge, and never at Bytes")
+        "from MIT Museum, eventually at Middlesex Lounge, and never at Bytes")
     assert ltl.describe(p("at_a at_b F & F at_c ! G &")) == (
         "eventually at a, then eventually at b, and never at c")
     assert ltl.describe(p("at_a at_b G F & F")) == "eventually at a, then ending at b"
@@ -472,6 +472,41 @@ def test_describe_reads_patrols_and_reactions() -> None:
     assert ltl.describe(p("at_a at_b F -> G")) == "whenever at a, eventually at b"
     assert ltl.describe(p("at_a F"), laps=3) == "eventually at a"  # a finite task has no laps
     assert ltl.describe(p("at_a at_b | at_c M")) == "at c up to and including (at a or at b)"
+
+
+@pytest.mark.parametrize("postfix, said", [
+    # G (!a | f), the form simplify writes for G (a -> f): a trigger, not "always not at a or"
+    ("at_p ! at_a F | G", "whenever at p, eventually at a"),
+    ("at_k X at_p ! | G", "whenever at p, next, at k"),
+    # an always under a trigger holds from then on, not "always never"
+    ("at_a ! G at_p ! | G", "whenever at p, never at a from then on"),
+    ("at_a ! G F", "from some point on, never at a"),
+    ("at_a ! at_b U", "keep out of a until at b"),
+    ("at_a at_b U", "stay at a until at b"),
+    # nested untils in parentheses, so that "a until b until c" is not read two ways
+    ("at_a ! at_a at_a ! at_b U U U", "keep out of a until (stay at a until (keep out of a until "
+                                      "at b))"),
+    ("at_a at_b | F", "eventually (at a or at b)"),
+    ("at_a", "start at a"),
+    ("at_a ! at_b ! at_a U &", "start not at a, keep out of b until at a"),
+])
+def test_describe_reads_triggers_untils_and_starts_plainly(postfix, said) -> None:
+    assert ltl.describe(p(postfix)) == said
+
+
+def test_describe_composes_the_tasks_a_phrasing_knows() -> None:
+    """A phrasing reads whole tasks; describe says the start, the task and the constraints
+    (never at X, keep out of X until ...) around them, in one sentence."""
+    def phrase(f: ltl.Formula, name) -> str | None:
+        return {p("at_a F at_b F &"): f"visit {name('at_a')} and {name('at_b')}",
+                p("at_c ! G"): f"never fly over {name('at_c')}"}.get(f)
+    names = {"at_a": "A", "at_b": "B", "at_c": "C", "at_d": "D"}
+    f = p("at_d at_a F & at_b F & at_c ! G &")
+    assert ltl.describe(f, names, phrase=phrase) == "from D, visit A and B, and never fly over C"
+    f = p("at_a F at_b F & at_c ! at_a U &")
+    assert ltl.describe(f, names, phrase=phrase) == (
+        "visit A and B, and keep out of C until at A")
+    assert ltl.describe(p("at_c ! G"), names, phrase=phrase) == "never fly over C"
 
 
 def test_simplify_brings_in_no_operator_the_formula_lacks() -> None:

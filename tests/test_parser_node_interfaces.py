@@ -12,6 +12,7 @@ from ltl_parser_node.interfaces import (InstructionError, InstructionService, ch
                                         distinct_readings, read_instruction, result_from_json,
                                         result_to_json)
 from ltl_parser_node.model import Candidate
+from ltl_parser_node.patterns import readback
 from ltl_parser_node.semantics import MONA_AVAILABLE
 from ltl_planner_node import ltl
 from osm_map_server.environment import load_environment
@@ -63,7 +64,7 @@ def test_a_parse_result(service, env) -> None:
     result = service.answer('{"id": "r1", "text": "From the Ateneum go to Porthania"}')
     assert result["id"] == "r1" and result["error"] is None
     formula = ltl.parse_postfix(result["postfix"])
-    assert result["readback"] == ltl.describe(formula, env.names)
+    assert result["readback"] == readback(formula, env.names)
     assert result["landmarks"] == sorted(env.names[p] for p in ltl.propositions(formula))
     assert result_from_json(result_to_json(result)) == result
 
@@ -182,5 +183,7 @@ def test_the_best_reading_is_shown_in_the_shortest_spelling_of_its_meaning() -> 
     names = {"at_x": "X", "at_y": "Y", "at_z": "Z"}
     result = interfaces.parse_result("r", "go to X, never Y", candidates, names)
     assert result["postfix"] == SAID_ONCE and result["score"] == -1.0
-    assert result["readback"] == ltl.describe(ltl.parse_postfix(SAID_ONCE), names)
+    assert result["readback"] == readback(ltl.parse_postfix(SAID_ONCE), names) == (
+        "go to X and not (always at Y)")
+    assert result["alternatives"][0]["readback"] == "go to Z"
     assert result["nbest"][0]["postfix"] == SAID_TWICE

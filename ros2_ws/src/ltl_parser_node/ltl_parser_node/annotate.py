@@ -533,12 +533,7 @@ def _avoiding_on_the_first_leg(rng: random.Random, names: Sequence[str], avoided
 
 
 def _route_formula(props: Sequence[str], land: bool) -> ltl.Formula:
-    if not land:
-        return patterns.sequenced_visit(props)
-    last: ltl.Formula = patterns.end_at(props[-1])
-    for p in reversed(props[:-1]):
-        last = ("F", ("&", p, last))
-    return last
+    return patterns.landing_route(props) if land else patterns.sequenced_visit(props)
 
 
 class PatternAnnotator:

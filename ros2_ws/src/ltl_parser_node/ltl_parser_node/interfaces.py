@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping, Protocol, Sequence
 
+from ltl_parser_node.patterns import readback
 from ltl_parser_node.semantics import equivalent, fly_alike, named_start
 from ltl_parser_node.text import LandmarkMatcher, cased_words, osa_distance, words
 from ltl_planner_node import ltl
@@ -158,7 +159,7 @@ def parse_result(instruction_id: str, instruction: str, candidates: Sequence,
     grounded = sorted(ltl.propositions(best))
     alternatives = [{"postfix": c.postfix, "infix": ltl.to_infix(ltl.parse_postfix(c.postfix)),
                      "score": float(c.score),
-                     "readback": ltl.describe(ltl.parse_postfix(c.postfix), names)}
+                     "readback": readback(ltl.parse_postfix(c.postfix), names)}
                     for c in readings[1:]]
     ambiguous = rival_gap(readings, exclusive) < AMBIGUITY_MARGIN
     return {
@@ -166,7 +167,7 @@ def parse_result(instruction_id: str, instruction: str, candidates: Sequence,
         "infix": ltl.to_infix(best), "score": float(candidates[0].score),
         "nbest": [{"postfix": c.postfix, "score": float(c.score)} for c in candidates],
         "landmarks": [names.get(p, p) for p in grounded],
-        "readback": ltl.describe(best, names), "ambiguous": bool(ambiguous),
+        "readback": readback(best, names), "ambiguous": bool(ambiguous),
         "alternatives": alternatives, "dry_run": False, "error": None,
     }
 

@@ -23,7 +23,8 @@ from __future__ import annotations
 import itertools
 import random
 from dataclasses import dataclass
-from typing import Callable, Sequence
+from functools import lru_cache
+from typing import Callable, Mapping, Sequence
 
 from ltl_planner_node import ltl
 
@@ -170,14 +171,68 @@ def wait(a: str, b: str) -> Formula:
     return _until(a, b)
 
 
+def landing_route(ps: Sequence[str]) -> Formula:
+    """A sequence whose last stop is where the flight ends: F (a & F (b & F G c))."""
+    out: Formula = end_at(ps[-1])
+    for p in reversed(ps[:-1]):
+        out = _f(_and(p, out))
+    return out
+
+
+# --------------------------------------------------------------------------- their English
+# Each family's read-back, given the display names of its landmarks in the builder's order.
+
+def _counted(bound: str) -> Callable[[str, int], str]:
+    """The read-back of a count family: "visit A at least 3 times", "... exactly once"."""
+    def say(a: str, n: int) -> str:
+        times = {1: "once", 2: "twice"}.get(n, f"{n} times")
+        return f"visit {a} {bound} {times}"
+    return say
+
+
+def _then(names: Sequence[str]) -> str:
+    return "go to " + ", then ".join(names)
+
+
+def _say_visit(names: Sequence[str]) -> str:
+    return f"go to {names[0]}" if len(names) == 1 else \
+        f"visit {ltl.english_list(names)}, in any order"
+
+
+def _say_ordered(names: Sequence[str]) -> str:
+    """Each not before the one before it, said from the last back: "go to C, but not before
+    B, nor to B before A"."""
+    if len(names) == 1:
+        return f"go to {names[0]}"
+    pairs = list(zip(names, names[1:]))[::-1]
+    return f"go to {pairs[0][1]}, but not before {pairs[0][0]}" + "".join(
+        f", nor to {b} before {a}" for a, b in pairs[1:])
+
+
+def _say_strictly_ordered(names: Sequence[str]) -> str:
+    if len(names) == 1:
+        return f"go to {names[0]}"
+    if len(names) == 2:
+        return (f"{_then(names)}, without going to {names[1]} first or back to {names[0]} in "
+                "between")
+    return (f"{_then(names)}, without going to any of them before the one before it, or back "
+            "to one before reaching the next")
+
+
+def _say_landing_route(names: Sequence[str]) -> str:
+    return f"{_then(names[:-1])}, then end at {names[-1]}"
+
+
 @dataclass(frozen=True)
 class Family:
     """A pattern family: how many landmarks it takes ('list': 1-5, 'pair': 2, 'one': 1,
-    'count': one landmark and a count) and its formula."""
+    'count': one landmark and a count), its formula, and its read-back (`say`, called as
+    `build` is, with the landmarks' display names for the propositions)."""
 
     name: str
     takes: str
     build: Callable[..., Formula]
+    say: Callable[..., str]
 
     def instances(self, ps: Sequence[str]) -> list[Formula]:
         """The family over the given landmarks: lists in the order given, the first two as a
@@ -190,27 +245,57 @@ class Family:
             return [self.build(ps[0], n) for n in range(1, MAX_COUNT + 1)]
         return [self.build(p) for p in ps[:3]]
 
+    def arguments(self, props: Sequence[str]) -> list[list[tuple]]:
+        """Every way to build the family over exactly these landmarks, as build's arguments,
+        in groups that rename one another (every order of a list; each count apart)."""
+        orders = [tuple(order) for order in itertools.permutations(props)]
+        if self.takes == "list":
+            return [[(order,) for order in orders]]
+        if self.takes == "pair":
+            return [orders] if len(props) == 2 else []
+        if len(props) != 1:
+            return []
+        if self.takes == "count":
+            return [[(props[0], n)] for n in range(1, MAX_COUNT + 1)]
+        return [[(props[0],)]]
+
 
 FAMILIES: dict[str, Family] = {f.name: f for f in (
-    Family("visit", "list", visit),
-    Family("sequenced_visit", "list", sequenced_visit),
-    Family("ordered_visit", "list", ordered_visit),
-    Family("strictly_ordered_visit", "list", strictly_ordered_visit),
-    Family("patrolling", "list", patrolling),
-    Family("global_avoidance", "list", global_avoidance),
-    Family("choice", "list", choice),
-    Family("end_at", "one", end_at),
-    Family("stay", "one", stay),
-    Family("lower_restricted_avoidance", "count", at_least),
-    Family("upper_restricted_avoidance", "count", at_most),
-    Family("exact_restricted_avoidance", "count", exactly),
-    Family("past_avoidance", "pair", past_avoidance),
-    Family("future_avoidance", "pair", future_avoidance),
-    Family("delayed_reaction", "pair", delayed_reaction),
-    Family("prompt_reaction", "pair", prompt_reaction),
-    Family("bound_delay", "pair", bound_delay),
-    Family("wait", "pair", wait),
+    Family("visit", "list", visit, _say_visit),
+    Family("sequenced_visit", "list", sequenced_visit, _then),
+    Family("ordered_visit", "list", ordered_visit, _say_ordered),
+    Family("strictly_ordered_visit", "list", strictly_ordered_visit, _say_strictly_ordered),
+    Family("patrolling", "list", patrolling,
+           lambda names: f"patrol {ltl.english_list(names)}"),
+    Family("global_avoidance", "list", global_avoidance,
+           lambda names: f"never fly over {ltl.english_list(names, 'or')}"),
+    Family("choice", "list", choice, lambda names: f"go to {ltl.english_list(names, 'or')}"),
+    Family("end_at", "one", end_at, lambda a: f"end at {a}"),
+    Family("stay", "one", stay, lambda a: f"stay at {a} the whole time"),
+    Family("lower_restricted_avoidance", "count", at_least, _counted("at least")),
+    Family("upper_restricted_avoidance", "count", at_most, _counted("at most")),
+    Family("exact_restricted_avoidance", "count", exactly, _counted("exactly")),
+    Family("past_avoidance", "pair", past_avoidance,
+           lambda a, b: f"keep out of {a} until you have been to {b}"),
+    Family("future_avoidance", "pair", future_avoidance,
+           lambda a, b: f"once you have been to {a}, never go to {b}"),
+    Family("delayed_reaction", "pair", delayed_reaction,
+           lambda a, b: f"every time you are at {a}, go to {b} afterwards"),
+    Family("prompt_reaction", "pair", prompt_reaction,
+           lambda a, b: f"every time you are at {a}, go straight to {b} next"),
+    Family("bound_delay", "pair", bound_delay,
+           lambda a, b: (f"every time you are at {a}, go straight to {b} next, and come to {b}"
+                         f" only straight from {a}")),
+    Family("wait", "pair", wait, lambda a, b: f"stay at {a} until you go to {b}"),
 )}
+
+READ_BACK: tuple[Family, ...] = (
+    *FAMILIES.values(), Family("landing_route", "list", landing_route, _say_landing_route))
+"""What the read-back recognises, first match first (F a is a visit before it is a choice or
+a count of one): the families, and the grammar's route whose last stop is a landing. The
+start, avoidance and avoid-until compositions are read by `ltl.describe` around these."""
+MAX_READ_LANDMARKS = 5
+"""Tasks over more landmarks than this are read operator by operator (no family takes more)."""
 
 
 def proposals(mentioned: Sequence[str], max_tokens: int) -> list[str]:
@@ -227,10 +312,69 @@ def proposals(mentioned: Sequence[str], max_tokens: int) -> list[str]:
         for build in (visit, sequenced_visit, ordered_visit):
             out.add(_and(build(head), global_avoidance([last])))
             out.add(_and(mentioned[0], build(mentioned[1:])))
-        out.add(sequenced_visit([*head[:-1], _and(head[-1], _f(_g(last)))])
-                if len(head) > 1 else _f(_and(head[0], end_at(last))))
+        out.add(landing_route(mentioned))
     postfixes = (ltl.to_postfix(f) for f in out)
     return sorted(p for p in postfixes if len(p.split()) <= max_tokens)
+
+
+# --------------------------------------------------------------------------- read-back
+
+def readback(f: Formula, names: Mapping[str, str] | None = None,
+             laps: int | None = None) -> str:
+    """The read-back of a parse (/ltl/result and its alternatives, ltl-parse, bringup
+    --confirm): the families and their compositions said as a person would (`phrase`), the
+    rest read operator by operator (`ltl.describe`)."""
+    return ltl.describe(f, names, laps, phrase)
+
+
+def phrase(f: Formula, name: Callable[[str], str]) -> str | None:
+    """The reading of a task that `recognise` finds, with name giving the landmarks' names."""
+    found = recognise(f)
+    if found is None:
+        return None
+    family, args = found
+    return family.say(*(tuple(map(name, a)) if isinstance(a, tuple) else
+                        name(a) if isinstance(a, str) else a for a in args))
+
+
+@lru_cache(maxsize=1 << 12)
+def recognise(f: Formula) -> tuple[Family, tuple] | None:
+    """The first of READ_BACK, with its arguments, whose builder over f's own landmarks writes
+    f up to `ltl.simplify` (the same LTLf meaning) and `ltl.nnf` (the same infinite-trace
+    meaning): so the family's reading is true whichever semantics the task is flown under.
+    Only families whose formula has f's operators are built, in every order of the landmarks."""
+    # the landmarks in the order f names them, so that a visit in any order is said in it
+    props = list(dict.fromkeys(t for t in ltl.to_postfix(f).split() if ltl.is_proposition(t)))
+    if not 0 < len(props) <= MAX_READ_LANDMARKS:
+        return None
+    meaning, shape = _meaning(f), _shape(f)
+    for i, family in enumerate(READ_BACK):
+        for j, group in enumerate(family.arguments(props)):
+            if _template_shape(i, len(props), j) != shape:
+                continue
+            for args in group:
+                if _meaning(family.build(*args)) == meaning:
+                    return family, args
+    return None
+
+
+def _meaning(f: Formula) -> tuple[Formula, Formula]:
+    return ltl.simplify(f), ltl.nnf(f)
+
+
+def _shape(f: Formula) -> tuple[str, ...]:
+    """The operators of f's simplified form, landmarks left out: the same for a formula and
+    its landmarks renamed (simplify only compares and sorts), so a family of another shape
+    cannot write f over any order of its landmarks."""
+    return tuple(sorted(t for t in ltl.to_postfix(ltl.simplify(f)).split()
+                        if not ltl.is_proposition(t)))
+
+
+@lru_cache(maxsize=None)
+def _template_shape(family: int, n_props: int, group: int) -> tuple[str, ...]:
+    """The shape of READ_BACK[family] over n placeholder landmarks, argument group `group`."""
+    placeholders = [f"{ltl.PROPOSITION_PREFIX}{i}" for i in range(n_props)]
+    return _shape(READ_BACK[family].build(*READ_BACK[family].arguments(placeholders)[group][0]))
 
 
 # --------------------------------------------------------------------------- traces

@@ -954,79 +954,197 @@ def redundant(op: str, *operands: Formula) -> bool:
 
 # --------------------------------------------------------------------------- English read-back
 
-def describe(f: Formula, names: Mapping[str, str] | None = None, laps: int | None = None) -> str:
+Phrasing = Callable[[Formula, Callable[[str], str]], "str | None"]
+"""A reader of whole tasks: a formula and a proposition's display name give the task's reading
+when the reader knows the task (the parser's mission patterns: `patterns.phrase`), else None."""
+
+
+def describe(f: Formula, names: Mapping[str, str] | None = None, laps: int | None = None,
+             phrase: Phrasing | None = None) -> str:
     """An English reading of a formula, for users to check what the parser understood.
 
-    Recurrences read as patrols ("patrol Ateneum and Kinopalatsi"); with `laps` (the looping
-    mission's repeat count, -1 for "until stopped") an infinite-trace task says how often its
-    cycle is flown."""
-    names = names or {}
-    def name(p: str) -> str:
-        return names.get(p, p[len(PROPOSITION_PREFIX):].replace("_", " "))
-    def say(g: Formula) -> str:
+    A task reads as its parts: where the flight starts (a proposition at the top: "from A"),
+    what to do, and what to keep away from, the whole way ("never at X") or until a place is
+    reached ("keep out of X until ..."). `phrase` reads the parts it knows (the mission patterns
+    live in the parser package, which this one must not import); the rest is read operator by
+    operator. Recurrences read as patrols ("patrol Ateneum and Kinopalatsi"); with `laps` (the
+    looping mission's repeat count, -1 for "until stopped") an infinite-trace task says how
+    often its cycle is flown."""
+    text = _Reader(names or {}, phrase).task(f)
+    if laps is not None and semantics(f) == INFINITE:
+        text += ", until stopped" if laps < 0 else f", {laps} lap{'s' if laps != 1 else ''}"
+    return text
+
+
+_SEVERAL = ("|", "U", "W", "R", "M")  # operators whose reading has two parts joined by a word
+
+
+class _Reader:
+    """describe's reading of one formula: a task, its parts, then operator by operator."""
+
+    def __init__(self, names: Mapping[str, str], phrase: Phrasing | None):
+        self.names, self.phrase = names, phrase
+
+    def name(self, p: str) -> str:
+        return self.names.get(p, p[len(PROPOSITION_PREFIX):].replace("_", " "))
+
+    def known(self, parts: Sequence[Formula]) -> str | None:
+        """The phrasing's reading of the conjunction of parts, when it knows it."""
+        return self.phrase(_conj_as_written(parts), self.name) if self.phrase and parts else None
+
+    def task(self, f: Formula) -> str:
+        """A whole task: as the phrasing knows it, else its parts (a start is a part too)."""
+        parts = _conjuncts(f)
+        known = self.known(parts)
+        if known is not None:
+            return known
+        return self.composition(parts) if len(parts) > 1 or _is_literal(f) else self.say(f)
+
+    def composition(self, parts: Sequence[Formula]) -> str:
+        """The start, the task, then the constraints. An avoid-until beside a task (the
+        grammar's "..., keeping away from X until A") is a constraint unless the phrasing
+        reads it as part of the task (the ordered visits are made of such untils)."""
+        starts = [p for p in parts if _is_literal(p)]
+        never = [p for p in parts if _is_never(p)]
+        rest = [p for p in parts if p not in starts and p not in never]
+        keep_out = ([p for p in rest if _is_keep_out(p)]
+                    if len(rest) > 1 and self.known(rest) is None else [])
+        task = [p for p in rest if p not in keep_out]
+        said = ([self.tasks(task)] if task else []) + ([self.tasks(never)] if never else [])
+        said += [self.task(p) for p in keep_out]
+        if not starts:
+            return ", and ".join(said)
+        return (f"{self.start(starts, False)}, {', and '.join(said)}" if said
+                else self.start(starts, True))
+
+    def start(self, literals: Sequence[Formula], alone: bool) -> str:
+        """Where the flight starts: "from A" before the task, "start at A" alone."""
+        if all(isinstance(p, str) for p in literals):
+            places = english_list([self.name(p) for p in literals])
+            return f"start at {places}" if alone else f"from {places}"
+        return "start " + " and ".join(self.say(p) for p in literals)
+
+    def tasks(self, parts: Sequence[Formula]) -> str:
+        """Parts read together: as one when the phrasing knows them, recurrences as one patrol,
+        every other part on its own."""
+        known = self.known(parts)
+        if known is not None:
+            return known
+        patrols = [p for p in parts if _patrol(p) is not None]
+        said = [self.patrol(patrols)] if patrols else []
+        return _joined(said + [self.known([p]) or self.say(p) for p in parts if p not in patrols])
+
+    def say(self, g: Formula, nested: bool = False) -> str:
+        """Operator by operator. nested: under a temporal operator, where an always holds
+        "from then on" and not from the start."""
         if isinstance(g, str):
-            return f"at {name(g)}"
+            return f"at {self.name(g)}"
         op = g[0]
         if len(g) == 1:
             return "always" if g == TRUE else "never"
         if op == "!":
             inner = g[1]
             if isinstance(inner, str):
-                return f"not at {name(inner)}"
-            return f"not ({say(inner)})"
+                return f"not at {self.name(inner)}"
+            return f"not ({self.say(inner, nested)})"
         if op == "X":
-            return f"next, {say(g[1])}"
+            return f"next, {self.operand(g[1])}"
         if op == "F":
             inner = g[1]
-            if isinstance(inner, tuple) and inner[0] == "G" and isinstance(inner[1], str):
-                return f"ending at {name(inner[1])}"  # F G p: p holds at the trace's end
-            return f"eventually {say(g[1])}"
+            if isinstance(inner, tuple) and inner[0] == "G":
+                if isinstance(inner[1], str):
+                    return f"ending at {self.name(inner[1])}"  # F G p: p at the trace's end
+                return f"from some point on, {self.always(inner, False)}"
+            return f"eventually {self.operand(inner)}"
         if op == "G":
-            inner = g[1]
-            if _patrol(g) is not None:
-                return patrol([g])
-            if isinstance(inner, tuple) and inner[0] == "!" and isinstance(inner[1], str):
-                return f"never at {name(inner[1])}"
-            if isinstance(inner, tuple) and inner[0] == "->":
-                return f"whenever {say(inner[1])}, {say(inner[2])}"
-            return f"always {say(inner)}"
+            return self.always(g, nested)
         if op == "->":
-            return f"if {part(g[1])}, then {part(g[2])}"
+            return f"if {self.part(g[1], nested)}, then {self.part(g[2], nested)}"
         if op == "<->":
-            return f"{part(g[1])} exactly when {part(g[2])}"
+            return f"{self.part(g[1], nested)} exactly when {self.part(g[2], nested)}"
         if op == "U":
-            return f"{part(g[1])} until {part(g[2])}"
+            return self.until(g[1], g[2])
         if op == "W":
-            return f"{part(g[1])} until {part(g[2])}, or always"
+            return f"{self.until(g[1], g[2])}, or always"
         if op in ("R", "M"):
-            return (f"{part(g[2])} up to and including {part(g[1])}"
+            return (f"{self.part(g[2], True)} up to and including {self.part(g[1], True)}"
                     + (", or always" if op == "R" else ""))
         if op == "&":
-            patrols = [c for c in _conjuncts(g) if _patrol(c) is not None]
-            if patrols:
-                rest = [c for c in _conjuncts(g) if _patrol(c) is None]
-                return ", and ".join([patrol(patrols)]
-                                     + ([say(_conj_as_written(rest))] if rest else []))
-            now = [say(a) for a in g[1:] if _is_literal(a)]
-            later = [say(a) for a in g[1:] if not _is_literal(a)]
-            if now and later:  # a & F b: at a now, b afterwards
-                return f"{' and '.join(now)}, then {' and '.join(later)}"
-            parts = now or later
-            return (", and " if any(", then" in p for p in parts) else " and ").join(parts)
-        return " or ".join(f"({say(a)})" if isinstance(a, tuple) and a[0] in "&|" else say(a)
-                           for a in g[1:])
-    def part(g: Formula) -> str:
-        """An operand's reading, in parentheses when it is an and/or of several parts."""
-        return f"({say(g)})" if isinstance(g, tuple) and g[0] in ("&", "|") else say(g)
-    def patrol(recurrences: list[Formula]) -> str:
+            return self.conjunction(g, nested)
+        return " or ".join(f"({self.say(a, nested)})" if isinstance(a, tuple) and a[0] in "&|"
+                           else self.say(a, nested) for a in g[1:])
+
+    def always(self, g: Formula, nested: bool) -> str:
+        """G f: a patrol; never at X; whenever a trigger holds, what follows (G (a -> f) and
+        G (!a | f), the form simplify writes); else always f."""
+        inner = g[1]
+        then = " from then on" if nested else ""
+        if _patrol(g) is not None:
+            return self.patrol([g])
+        if _is_not_at(inner):
+            return f"never at {self.name(inner[1])}{then}"
+        trigger = _trigger(inner)
+        if trigger is not None:
+            when, what = trigger
+            return (f"whenever {' and '.join(self.say(w, True) for w in when)}, "
+                    + " or ".join(self.say(w, True) for w in what))
+        return f"always {self.operand(inner)}{then}"
+
+    def until(self, a: Formula, b: Formula) -> str:
+        """a U b: "stay at A" or "keep out of A" until b."""
+        until = f"until {self.part(b, True)}"
+        if isinstance(a, str):
+            return f"stay at {self.name(a)} {until}"
+        if _is_not_at(a):
+            return f"keep out of {self.name(a[1])} {until}"
+        return f"{self.part(a, True)} {until}"
+
+    def conjunction(self, g: Formula, nested: bool) -> str:
+        patrols = [c for c in _conjuncts(g) if _patrol(c) is not None]
+        if patrols:
+            rest = [c for c in _conjuncts(g) if _patrol(c) is None]
+            return ", and ".join([self.patrol(patrols)]
+                                 + ([self.say(_conj_as_written(rest), nested)] if rest else []))
+        now = [self.say(a, nested) for a in g[1:] if _is_literal(a)]
+        later = [self.say(a, nested) for a in g[1:] if not _is_literal(a)]
+        if now and later:  # a & F b: at a now, b afterwards
+            return f"{' and '.join(now)}, then {' and '.join(later)}"
+        return _joined(now or later)
+
+    def operand(self, g: Formula) -> str:
+        """The operand of X, F or G: "eventually (at A or at B)", but "eventually at A, then
+        at B" (a conjunction reads as a step and what follows)."""
+        return self.part(g, True, _SEVERAL)
+
+    def part(self, g: Formula, nested: bool, bracketed: Sequence[str] = ("&", *_SEVERAL)) -> str:
+        """An operand's reading, in parentheses when it is an and/or of several parts or an
+        until-like operator (so that "a until b until c" cannot be read two ways)."""
+        said = self.say(g, nested)
+        return f"({said})" if isinstance(g, tuple) and g[0] in bracketed else said
+
+    def patrol(self, recurrences: list[Formula]) -> str:
         """'patrol A and B' for G F a & G F b; 'patrol A, then B' for G F (a & F b)."""
         places = [_patrol(g) for g in recurrences]
-        rounds = [", then ".join(name(p) for p in seq) for seq in places]
-        return "patrol " + _and_list(rounds)
-    text = say(f)
-    if laps is not None and semantics(f) == INFINITE:
-        text += ", until stopped" if laps < 0 else f", {laps} lap{'s' if laps != 1 else ''}"
-    return text
+        rounds = [", then ".join(self.name(p) for p in seq) for seq in places]
+        return "patrol " + english_list(rounds)
+
+
+def _joined(said: Sequence[str]) -> str:
+    """Readings of parts in one sentence: with ", and " when a part has commas of its own."""
+    return (", and " if any("," in s for s in said) else " and ").join(said)
+
+
+def _trigger(f: Formula) -> tuple[list[Formula], list[Formula]] | None:
+    """The trigger and the reaction of an implication a -> f, or of !a | f (negated literals
+    on one side, the rest on the other); None for anything else."""
+    if isinstance(f, tuple) and f[0] == "->":
+        return [f[1]], [f[2]]
+    if not (isinstance(f, tuple) and f[0] == "|"):
+        return None
+    operands = _flatten("|", f[1:])
+    when = [a[1] for a in operands if _is_not_at(a)]
+    what = [a for a in operands if not _is_not_at(a)]
+    return (when, what) if when and what else None
 
 
 def _conj_as_written(parts: Sequence[Formula]) -> Formula:
@@ -1037,8 +1155,9 @@ def _conj_as_written(parts: Sequence[Formula]) -> Formula:
     return f
 
 
-def _and_list(items: Sequence[str]) -> str:
-    return items[0] if len(items) == 1 else f"{', '.join(items[:-1])} and {items[-1]}"
+def english_list(items: Sequence[str], word: str = "and") -> str:
+    """'A', 'A and B', 'A, B and C' (with another word than 'and' if asked: 'A or B')."""
+    return items[0] if len(items) == 1 else f"{', '.join(items[:-1])} {word} {items[-1]}"
 
 
 def _conjuncts(f: Formula) -> list[Formula]:
@@ -1069,3 +1188,18 @@ def _patrol(f: Formula) -> list[str] | None:
 def _is_literal(f: Formula) -> bool:
     """A proposition or a negated one: something that holds or not in the current state."""
     return isinstance(f, str) or (f[0] == "!" and isinstance(f[1], str))
+
+
+def _is_not_at(f: Formula) -> bool:
+    """A negated proposition: !p."""
+    return isinstance(f, tuple) and f[0] == "!" and isinstance(f[1], str)
+
+
+def _is_never(f: Formula) -> bool:
+    """G !p: never at p."""
+    return isinstance(f, tuple) and f[0] == "G" and _is_not_at(f[1])
+
+
+def _is_keep_out(f: Formula) -> bool:
+    """!p U g: keep out of p until g."""
+    return isinstance(f, tuple) and f[0] == "U" and _is_not_at(f[1])
