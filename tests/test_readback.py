@@ -73,7 +73,8 @@ def mirrored(f: ltl.Formula) -> ltl.Formula:
 @pytest.mark.parametrize("postfix, said", [
     # the read-backs, spelled as models/helsinki writes them
     ("at_ateneum ! G at_porthania ! | G", "once you have been to Porthania, never go to Ateneum"),
-    ("at_porthania ! at_ateneum F | G", "every time you are at Porthania, go to Ateneum afterwards"),
+    ("at_porthania ! at_ateneum F | G",
+     "every time you are at Porthania, go to Ateneum afterwards"),
     ("at_kinopalatsi X at_porthania ! | G",
      "every time you are at Porthania, go straight to Kinopalatsi next"),
     ("at_ateneum ! at_porthania U at_ateneum F & at_porthania ! at_porthania at_porthania ! "
