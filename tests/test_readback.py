@@ -108,6 +108,13 @@ def test_compositions_read_as_one_sentence(formula, said) -> None:
     assert P.readback(formula, NAMES) == said
 
 
+def test_a_list_of_one_landmark_reads_as_one_place() -> None:
+    said = {family.name: family.say(["Kinopalatsi"]) for family in P.READ_BACK
+            if family.takes == "list"}
+    assert set(said.values()) == {"go to Kinopalatsi", "patrol Kinopalatsi",
+                                  "never fly over Kinopalatsi", "end at Kinopalatsi"}, said
+
+
 def test_a_patrol_with_an_avoidance_says_its_laps() -> None:
     f = ("&", P.patrolling([A, K]), P.global_avoidance([PO]))
     assert P.readback(f, NAMES, laps=3) == (

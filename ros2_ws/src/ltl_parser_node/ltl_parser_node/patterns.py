@@ -220,7 +220,8 @@ def _say_strictly_ordered(names: Sequence[str]) -> str:
 
 
 def _say_landing_route(names: Sequence[str]) -> str:
-    return f"{_then(names[:-1])}, then end at {names[-1]}"
+    last = f"end at {names[-1]}"
+    return f"{_then(names[:-1])}, then {last}" if len(names) > 1 else last
 
 
 @dataclass(frozen=True)
