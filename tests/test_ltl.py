@@ -591,3 +591,14 @@ def test_a_redundant_node_accepts_what_one_of_its_operands_accepts() -> None:
                 for f in (*operands, *negated, TRUE, FALSE)]
         assert tuple(ltl.accepts(node, t) for t in traces) in said, ltl.to_postfix(node)
     assert found > 500
+
+
+def test_every_formula_cache_is_bounded_so_a_long_running_node_keeps_its_memory() -> None:
+    cached = [f for f in vars(ltl).values() if callable(getattr(f, "cache_parameters", None))]
+    assert len(cached) >= 8
+    unbounded = [f.__name__ for f in cached if f.cache_parameters()["maxsize"] is None]
+    assert not unbounded
+    ltl.simplify.cache_clear()
+    for i in range(ltl.CACHE_SIZE + 10):  # more distinct formulas than the cache may hold
+        ltl.simplify(("&", f"at_l{i}", ("F", "at_l0")))
+    assert ltl.simplify.cache_info().currsize == ltl.CACHE_SIZE

@@ -49,6 +49,10 @@ from osm_map_server.propositions import PROPOSITION_PREFIX, proposition, slug  #
 
 Formula = Union[str, tuple]
 
+CACHE_SIZE = 1 << 18
+"""The most results each per-formula cache keeps: a parser node reads formulas it never saw
+for as long as it runs, so an unbounded cache would grow with every instruction."""
+
 TRUE: tuple = ("true",)
 FALSE: tuple = ("false",)
 UNARY = ("!", "X", "F", "G")
@@ -93,7 +97,7 @@ def is_proposition(token: str) -> bool:
 
 # --------------------------------------------------------------------------- constructors
 
-@lru_cache(maxsize=None)
+@lru_cache(maxsize=CACHE_SIZE)
 def _order_key(f: Formula) -> str:
     return to_postfix(f)
 
@@ -285,7 +289,7 @@ def _wrapped(f: Formula) -> str:
     return f"({s})" if isinstance(f, tuple) and f[0] in BINARY else s
 
 
-@lru_cache(maxsize=None)
+@lru_cache(maxsize=CACHE_SIZE)
 def propositions(f: Formula) -> frozenset[str]:
     if isinstance(f, str):
         return frozenset((f,))
@@ -394,7 +398,7 @@ def _progress(f: Formula, state: frozenset[str]) -> Formula:
     raise LTLSyntaxError(f"unknown operator {op!r}: progress() takes simplified formulas")
 
 
-@lru_cache(maxsize=None)
+@lru_cache(maxsize=CACHE_SIZE)
 def simplify(f: Formula) -> Formula:
     """Canonical form of a formula (n-ary, sorted, constants absorbed) so that equal states
     hash equal. Progression only recombines subformulas of its input with &, | and !, so a
