@@ -463,14 +463,11 @@ def test_acceptance_step_wraps_when_every_goal_is_met() -> None:
 def test_describe_reads_patrols_and_reactions() -> None:
     names = {"at_ateneum": "Ateneum", "at_kinopalatsi": "Kinopalatsi", "at_porthania": "Porthania"}
     patrol = p("at_ateneum F G at_kinopalatsi F G &")
-    assert ltl.describe(patrol, names, laps=3) == "patrol Ateneum and Kinopalatsi, 3 laps"
-    assert ltl.describe(patrol, names, laps=-1) == (
-        "patrol Ateneum and Kinopalatsi, until stopped")
     assert ltl.describe(patrol, names) == "patrol Ateneum and Kinopalatsi"
-    assert ltl.describe(p("at_ateneum at_kinopalatsi F & F G at_porthania ! G &"), names,
-                        laps=1) == "patrol Ateneum, then Kinopalatsi, and never at Porthania, 1 lap"
+    assert ltl.describe(p("at_ateneum at_kinopalatsi F & F G at_porthania ! G &"), names) == (
+        "patrol Ateneum, then Kinopalatsi, and never at Porthania")
     assert ltl.describe(p("at_a at_b F -> G")) == "whenever at a, eventually at b"
-    assert ltl.describe(p("at_a F"), laps=3) == "eventually at a"  # a finite task has no laps
+    assert ltl.describe(p("at_a F")) == "eventually at a"
     assert ltl.describe(p("at_a at_b | at_c M")) == "at c up to and including (at a or at b)"
 
 

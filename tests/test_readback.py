@@ -115,10 +115,9 @@ def test_a_list_of_one_landmark_reads_as_one_place() -> None:
                                   "never fly over Kinopalatsi", "end at Kinopalatsi"}, said
 
 
-def test_a_patrol_with_an_avoidance_says_its_laps() -> None:
+def test_a_patrol_with_an_avoidance_says_both() -> None:
     f = ("&", P.patrolling([A, K]), P.global_avoidance([PO]))
-    assert P.readback(f, NAMES, laps=3) == (
-        "patrol Ateneum and Kinopalatsi, and never fly over Porthania, 3 laps")
+    assert P.readback(f, NAMES) == "patrol Ateneum and Kinopalatsi, and never fly over Porthania"
 
 
 def test_what_no_family_writes_is_read_operator_by_operator() -> None:

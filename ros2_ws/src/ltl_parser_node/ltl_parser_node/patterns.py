@@ -320,12 +320,11 @@ def proposals(mentioned: Sequence[str], max_tokens: int) -> list[str]:
 
 # --------------------------------------------------------------------------- read-back
 
-def readback(f: Formula, names: Mapping[str, str] | None = None,
-             laps: int | None = None) -> str:
+def readback(f: Formula, names: Mapping[str, str] | None = None) -> str:
     """The read-back of a parse (/ltl/result and its alternatives, ltl-parse, bringup
     --confirm): the families and their compositions said as a person would (`phrase`), the
     rest read operator by operator (`ltl.describe`)."""
-    return ltl.describe(f, names, laps, phrase)
+    return ltl.describe(f, names, phrase)
 
 
 def phrase(f: Formula, name: Callable[[str], str]) -> str | None:

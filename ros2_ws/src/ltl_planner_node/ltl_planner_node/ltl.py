@@ -963,7 +963,7 @@ Phrasing = Callable[[Formula, Callable[[str], str]], "str | None"]
 when the reader knows the task (the parser's mission patterns: `patterns.phrase`), else None."""
 
 
-def describe(f: Formula, names: Mapping[str, str] | None = None, laps: int | None = None,
+def describe(f: Formula, names: Mapping[str, str] | None = None,
              phrase: Phrasing | None = None) -> str:
     """An English reading of a formula, for users to check what the parser understood.
 
@@ -971,13 +971,9 @@ def describe(f: Formula, names: Mapping[str, str] | None = None, laps: int | Non
     what to do, and what to keep away from, the whole way ("never at X") or until a place is
     reached ("keep out of X until ..."). `phrase` reads the parts it knows (the mission patterns
     live in the parser package, which this one must not import); the rest is read operator by
-    operator. Recurrences read as patrols ("patrol Ateneum and Kinopalatsi"); with `laps` (the
-    looping mission's repeat count, -1 for "until stopped") an infinite-trace task says how
-    often its cycle is flown."""
-    text = _Reader(names or {}, phrase).task(f)
-    if laps is not None and semantics(f) == INFINITE:
-        text += ", until stopped" if laps < 0 else f", {laps} lap{'s' if laps != 1 else ''}"
-    return text
+    operator. Recurrences read as patrols ("patrol Ateneum and Kinopalatsi"); how many laps are
+    flown is the bridge's `patrol_laps`, which a reading of the formula cannot know."""
+    return _Reader(names or {}, phrase).task(f)
 
 
 _SEVERAL = ("|", "U", "W", "R", "M")  # operators whose reading has two parts joined by a word
