@@ -1071,8 +1071,7 @@ class _Reader:
                     + (", or always" if op == "R" else ""))
         if op == "&":
             return self.conjunction(g, nested)
-        return " or ".join(f"({self.say(a, nested)})" if isinstance(a, tuple) and a[0] in "&|"
-                           else self.say(a, nested) for a in g[1:])
+        return " or ".join(self.part(a, nested, ("&", "|")) for a in g[1:])
 
     def always(self, g: Formula, nested: bool) -> str:
         """G f: a patrol; never at X; whenever a trigger holds, what follows (G (a -> f) and
@@ -1187,7 +1186,7 @@ def _patrol(f: Formula) -> list[str] | None:
 
 def _is_literal(f: Formula) -> bool:
     """A proposition or a negated one: something that holds or not in the current state."""
-    return isinstance(f, str) or (f[0] == "!" and isinstance(f[1], str))
+    return isinstance(f, str) or _is_not_at(f)
 
 
 def _is_not_at(f: Formula) -> bool:
