@@ -3,6 +3,7 @@ family means what its name says on hand-written traces, sampled traces are label
 proposals cover the families, and MONA decides equivalence where traces cannot."""
 from __future__ import annotations
 
+import itertools
 import os
 import random
 import subprocess
@@ -134,6 +135,19 @@ def test_proposals_hold_every_family_over_the_named_landmarks() -> None:
         for formula in family.instances([A, B]):
             if len(ltl.to_postfix(formula).split()) <= 64:
                 assert ltl.to_postfix(formula) in proposed, family.name
+
+
+@pytest.mark.parametrize("family", sorted(set(P.FAMILIES) - {"global_avoidance"}))
+def test_every_family_with_an_avoid_clause_is_offered_to_the_search(family) -> None:
+    # "whenever you are at A, go to B next, but avoid C" (C said last) and "avoid C. every
+    # time ..." (C said first): offered only visits, sequences and orders with an avoidance,
+    # the search had no rewarded reading for half of every reaction's instructions
+    avoid_c = P.global_avoidance([C])
+    for named in ([A, B, C], [C, A, B]):
+        proposed = set(P.proposals(named, max_tokens=64))
+        for task in P.FAMILIES[family].instances([A, B]) + [P.landing_route([A, B])]:
+            assert ltl.to_postfix(ltl.conj(task, avoid_c)) in proposed or \
+                ltl.to_postfix(("&", task, avoid_c)) in proposed, ltl.to_infix(task)
 
 
 @pytest.mark.parametrize("family", ["ordered_visit", "strictly_ordered_visit"])
@@ -397,6 +411,52 @@ def test_count_traces_tell_each_count_from_its_neighbours_and_the_off_by_one_sta
                     assert told, (build.__name__, n, seed)
 
 
+def test_a_count_with_an_avoid_clause_still_breaks_the_count() -> None:
+    # "at most twice, but avoid X": with two landmarks the count contrasts were left out, and
+    # nothing told the task from "never X" (read `G (!x | a)`, the same on one-place states)
+    x = "at_x"
+    avoiding_only = ("G", ("|", ("!", x), A))
+    for seed in range(4):
+        for n in range(1, P.MAX_COUNT + 1):
+            for build in (P.at_most, P.exactly):
+                found = P.constrained_traces(random.Random(seed), build(A, n),
+                                             P.global_avoidance([x]), order=[A])
+                assert any(P.holds(avoiding_only, t) for t in found.negative), \
+                    (build.__name__, n, seed)
+
+
+def test_lassos_tell_a_patrol_from_one_visit_in_any_order_or_sequence() -> None:
+    # random lassos seldom leave a landmark for good after passing it: a patrol of three
+    # tied with "visit them once" and with sequences for about 2 in 5 instructions
+    for seed in range(6):
+        for ps in ([A, B, C], [A, B, C, D]):
+            patrol = P.patrolling(ps)
+            found = P.traces(random.Random(seed), patrol)
+            for order in itertools.permutations(ps):
+                for once in (P.sequenced_visit(list(order)), P.visit(list(order))):
+                    assert any(P.holds(once, t) for t in found.negative), (seed, order)
+
+
+def test_a_reaction_is_shown_holding_on_a_flight_that_never_meets_its_trigger() -> None:
+    # "every time at A, B later" asks for no visit to A: on about 1 in 10 instructions every
+    # positive lasso met A, and `G (a -> F b) & F a` earned the full reward too
+    needs_a = ltl.conj(P.delayed_reaction(A, B), ("F", A))
+    for seed in range(30):
+        found = P.traces(random.Random(seed), P.delayed_reaction(A, B))
+        assert not all(P.holds(needs_a, t) for t in found.positive), seed
+
+
+def test_faded_lassos_leave_each_landmark_after_the_rounds_or_never_visit_it() -> None:
+    lasso = P.Lasso((frozenset(),), (frozenset({A}), frozenset({B})))
+    faded = P.faded_lassos(lasso, [A, B, C])
+    assert len(faded) == 4  # C is not in the cycle
+    left_a = faded[0]
+    assert left_a.prefix == (frozenset(),) + lasso.cycle * 3
+    assert left_a.cycle == (frozenset(), frozenset({B}))
+    assert P.holds(P.visit([A, B]), left_a) and not P.holds(P.patrolling([A, B]), left_a)
+    assert not P.holds(P.visit([A]), faded[1])
+
+
 @pytest.mark.parametrize("family, k, count, said", [
     ("upper_restricted_avoidance", 1, 2, (" or fewer", "not more than", " or less")),
     ("lower_restricted_avoidance", 1, 3, ("at a minimum", " or more often", "not fewer than")),
@@ -417,6 +477,21 @@ def test_count_traces_tell_each_count_from_its_neighbours_and_the_off_by_one_sta
     ("exact_restricted_avoidance", 1, 2, ("not once more", "no more, no less",
                                           "not fewer and not more")),
     ("patrolling", 5, 0, ("over and over again", "endless rounds", "keep returning to")),
+    # said back to front, choices and visits in any order: where served models misread
+    ("ordered_visit", 2, 0, ("Beta Park, but only once Alpha Hall is done",
+                             "Beta Park has to wait until you've been to Alpha Hall",
+                             "Beta Park is to be visited only after Alpha Hall has been")),
+    ("strictly_ordered_visit", 2, 0, ("before Beta Park, visit Alpha Hall a single time",)),
+    ("sequenced_visit", 2, 0, ("before heading to Beta Park, stop at Alpha Hall",
+                               "once you are at Alpha Hall, carry on to Beta Park")),
+    ("choice", 2, 0, ("you can choose: Alpha Hall or Beta Park",
+                      "either Alpha Hall or Beta Park is fine", "whichever of Alpha Hall and")),
+    ("choice", 3, 0, ("you can choose: Alpha Hall, Beta Park",)),
+    ("visit", 2, 0, ("stop at Alpha Hall and at Beta Park, in either order",
+                     "you pick which one first")),
+    ("visit", 3, 0, ("; any order is fine", "the order is up to you")),
+    ("delayed_reaction", 2, 0, ("whenever you pass Alpha Hall, head to Beta Park afterwards",)),
+    ("prompt_reaction", 2, 0, ("whenever you pass Alpha Hall, head straight to Beta Park",)),
 ])
 def test_the_grammar_says_counts_orders_and_patrols_in_these_words(family, k, count, said) -> None:
     # phrasings written for this test: each is said by some rendering of the family

@@ -197,13 +197,17 @@ def assert_truthful(f: ltl.Formula, rng: random.Random) -> bool:
 
 
 def test_every_proposal_reads_back_and_a_familys_words_mean_its_formula() -> None:
+    # a proposal that avoids a landmark besides its task (`task & G !x`) is read as the task's
+    # family and ", and never fly over X": its task is what must be recognised
     rng = random.Random(13)
     recognised = total = 0
     for k in (1, 2, 3):
         for named in itertools.permutations([A, PO, K], k):
             for postfix in P.proposals(list(named), max_tokens=64):
+                f = p(postfix)
                 total += 1
-                recognised += assert_truthful(p(postfix), rng)
+                avoiding = f[0] == "&" and f[2] in (P.global_avoidance([x]) for x in named)
+                recognised += assert_truthful(f, rng) or avoiding and assert_truthful(f[1], rng)
     assert recognised > total * 0.8, (recognised, total)
 
 

@@ -305,18 +305,25 @@ MAX_READ_LANDMARKS = 5
 
 def proposals(mentioned: Sequence[str], max_tokens: int) -> list[str]:
     """Every family over the named landmarks (`Family.instances`: lists in the order named and
-    reversed; with a landmark said last also avoided or ended at), as postfix within
-    max_tokens: the training search's hypotheses, each still to be rewarded by the
-    trajectories."""
+    reversed), and every family and the landing route over all but the one said last or first
+    with that one avoided ("..., but avoid C", "avoid C. ..."); with the first said a start,
+    with the last an end. As postfix within max_tokens: the training search's hypotheses,
+    each still to be rewarded by the trajectories. With only visits, sequences and orders
+    proposed with an avoidance, the search never met a reaction, count or wait with its avoid
+    clause (half the annotator's instructions of those families), and no reading it was
+    offered earned a reward there (the best one's mean 0.03 or less per family, main 18cb34c,
+    seed-77 data)."""
     if not mentioned:
         return []
     out: set[Formula] = set()
     for family in FAMILIES.values():
         out.update(family.instances(mentioned))
     if len(mentioned) > 1:
-        head, last = mentioned[:-1], mentioned[-1]
+        for head, avoided in ((mentioned[:-1], mentioned[-1]), (mentioned[1:], mentioned[0])):
+            tasks = [task for family in FAMILIES.values() if family.name != "global_avoidance"
+                     for task in family.instances(head)] + [landing_route(head)]
+            out.update(_and(task, global_avoidance([avoided])) for task in tasks)
         for build in (visit, sequenced_visit, ordered_visit):
-            out.add(_and(build(head), global_avoidance([last])))
             out.add(_and(mentioned[0], build(mentioned[1:])))
         out.add(landing_route(mentioned))
     postfixes = (ltl.to_postfix(f) for f in out)
@@ -515,7 +522,9 @@ def _random_lasso(rng: random.Random, props: Sequence[str],
 def lasso_traces(rng: random.Random, f: Formula, n_positive: int = 8,
                  n_negative: int = 16) -> Traces | None:
     """Positive and negative lassos of a recurrence (patrols, responses): what it means is
-    what happens again and again, which no finite trace shows."""
+    what happens again and again, which no finite trace shows. Random lassos, their near
+    misses, the first positive's `faded_lassos` labelled by f, and contrasts for the rivals
+    they cannot tell from f (`contrast_traces`, from more random and faded lassos)."""
     props = sorted(ltl.propositions(f))
     letters = _letters(props, False)
     positive: set[Lasso] = set()
@@ -536,11 +545,39 @@ def lasso_traces(rng: random.Random, f: Formula, n_positive: int = 8,
     pos, neg = sorted(positive, key=_canonical), sorted(negative, key=_canonical)
     rng.shuffle(pos)
     rng.shuffle(neg)
+    # the first positive's fadings are kept whatever the rivals (a beam's reading may visit
+    # in any order, or ask for a visit to what only triggers a reaction), the others' only
+    # where a rival needs them
+    faded = [(t, holds(f, t)) for lasso in pos[:n_positive] for t in faded_lassos(lasso, props)]
+    first = faded[:2 * len(props)]
+    kept = [t for t, ok in first if ok and t not in pos[:n_positive]]
+    left = [t for t, ok in first if not ok]
+    pool_pos = pos[n_positive:] + [t for t, ok in faded if ok]
+    pool_neg = neg[n_negative:] + [t for t, ok in faded if not ok]
     extra_pos, extra_neg = contrast_traces(
-        f, pos[:n_positive], neg[:n_negative],
-        lambda g: next((t for t in pos[n_positive:] if not holds(g, t)), None),
-        lambda g: next((t for t in neg[n_negative:] if holds(g, t)), None))
-    return Traces(tuple(pos[:n_positive] + extra_pos), tuple(neg[:n_negative] + extra_neg))
+        f, pos[:n_positive] + kept, neg[:n_negative] + left,
+        lambda g: next((t for t in pool_pos if not holds(g, t)), None),
+        lambda g: next((t for t in pool_neg if holds(g, t)), None))
+    return Traces(tuple(pos[:n_positive] + kept + extra_pos),
+                  tuple(neg[:n_negative] + left + extra_neg))
+
+
+def faded_lassos(lasso: Lasso, props: Sequence[str]) -> list[Lasso]:
+    """For each landmark of the lasso's cycle: the flight that goes round the cycle once per
+    landmark and then keeps going round without it (visited, then never again), and the one
+    that never visits it. Random lassos seldom leave a landmark for good after passing it, and
+    only that tells "keep visiting A, B and C" from visiting them once in any order or in
+    sequence (all the rounds first, so every order of them is met), or "every time at A, B
+    later" from that and "go to A"."""
+    out = []
+    for p in props:
+        if not any(p in state for state in lasso.cycle):
+            continue
+        without = tuple(state - {p} for state in lasso.cycle)
+        rounds = lasso.cycle * len(props)
+        out += [Lasso(lasso.prefix + rounds, without),
+                Lasso(tuple(state - {p} for state in lasso.prefix), without)]
+    return out
 
 
 def rivals(f: Formula, max_tokens: int = 64, order: Sequence[str] = ()) -> list[Formula]:
@@ -617,8 +654,9 @@ def traces(rng: random.Random, f: Formula, n_positive: int = 8, n_negative: int 
         t = satisfying_trace(rng, h, letters)
         return tuple(t) if t is not None else None
 
-    made = visit_counts(props[0]) if len(props) == 1 else order_contrasts(
-        [p for p in order if p in props])
+    # the task's own landmarks: a count's one (also with an avoided place), a list's order
+    named = [p for p in order if p in props] or (props if len(props) == 1 else [])
+    made = visit_counts(named[0]) if len(named) == 1 else order_contrasts(named)
     pos += [t for t in made if ltl.accepts(f, t) and t not in pos]
     neg += [t for t in made if not ltl.accepts(f, t) and t not in neg]
     extra_pos, extra_neg = contrast_traces(f, pos, neg,
