@@ -142,12 +142,12 @@ def test_every_family_with_an_avoid_clause_is_offered_to_the_search(family) -> N
     # "whenever you are at A, go to B next, but avoid C" (C said last) and "avoid C. every
     # time ..." (C said first): offered only visits, sequences and orders with an avoidance,
     # the search had no rewarded reading for half of every reaction's instructions
-    avoid_c = P.global_avoidance([C])
-    for named in ([A, B, C], [C, A, B]):
+    for named, avoided in (([A, B, C], [C]), ([C, A, B], [C]), ([A, B, C, D], [C, D]),
+                           ([C, D, A, B], [C, D])):
         proposed = set(P.proposals(named, max_tokens=64))
         for task in P.FAMILIES[family].instances([A, B]) + [P.landing_route([A, B])]:
-            assert ltl.to_postfix(ltl.conj(task, avoid_c)) in proposed or \
-                ltl.to_postfix(("&", task, avoid_c)) in proposed, ltl.to_infix(task)
+            wanted = ltl.to_postfix(("&", task, P.global_avoidance(avoided)))
+            assert wanted in proposed, (ltl.to_infix(task), avoided)
 
 
 @pytest.mark.parametrize("family", ["ordered_visit", "strictly_ordered_visit"])

@@ -305,9 +305,9 @@ MAX_READ_LANDMARKS = 5
 
 def proposals(mentioned: Sequence[str], max_tokens: int) -> list[str]:
     """Every family over the named landmarks (`Family.instances`: lists in the order named and
-    reversed), and every family and the landing route over all but the one said last or first
-    with that one avoided ("..., but avoid C", "avoid C. ..."); with the first said a start,
-    with the last an end. As postfix within max_tokens: the training search's hypotheses,
+    reversed), and every family and the landing route over all but the one or two said last
+    or first with those avoided ("..., but avoid C", "avoid C and D. ..."); with the first said
+    a start, with the last an end. As postfix within max_tokens: the training search's hypotheses,
     each still to be rewarded by the trajectories. With only visits, sequences and orders
     proposed with an avoidance, the search never met a reaction, count or wait with its avoid
     clause (half the annotator's instructions of those families), and no reading it was
@@ -319,10 +319,13 @@ def proposals(mentioned: Sequence[str], max_tokens: int) -> list[str]:
     for family in FAMILIES.values():
         out.update(family.instances(mentioned))
     if len(mentioned) > 1:
-        for head, avoided in ((mentioned[:-1], mentioned[-1]), (mentioned[1:], mentioned[0])):
-            tasks = [task for family in FAMILIES.values() if family.name != "global_avoidance"
-                     for task in family.instances(head)] + [landing_route(head)]
-            out.update(_and(task, global_avoidance([avoided])) for task in tasks)
+        for k in range(1, min(2, len(mentioned) - 1) + 1):
+            for head, avoided in ((mentioned[:-k], mentioned[-k:]),
+                                  (mentioned[k:], mentioned[:k])):
+                tasks = [task for family in FAMILIES.values()
+                         if family.name != "global_avoidance" for task in family.instances(head)]
+                out.update(_and(task, global_avoidance(avoided))
+                           for task in tasks + [landing_route(head)])
         for build in (visit, sequenced_visit, ordered_visit):
             out.add(_and(mentioned[0], build(mentioned[1:])))
         out.add(landing_route(mentioned))
