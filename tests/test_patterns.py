@@ -579,6 +579,36 @@ def test_focus_families_are_half_of_the_instructions() -> None:
         ann.PatternAnnotator(maps, seed=5, focus=("ordered", ))
 
 
+def _over_two_landmarks(example: ann.PatternExample) -> bool:
+    """Whether the example's task (its formula, or that less its avoid clause) is its family
+    over two landmarks."""
+    family, formula = P.FAMILIES[example.family], ltl.parse_postfix(example.formula)
+    for task in (formula, formula[1]) if formula[0] == "&" else (formula, ):
+        props = sorted(ltl.propositions(task))
+        if len(props) == 2 and any(
+                ltl.simplify(family.build(*((list(o), ) if family.takes == "list" else o)))
+                == ltl.simplify(task) for o in itertools.permutations(props)):
+            return True
+    return False
+
+
+def test_pairs_append_two_landmark_orders_and_reactions_to_the_same_data(tmp_path) -> None:
+    common = ["--patterns", "20", "--seed", "3", "--random-maps", "2"]
+    ann.main(common + ["--out", str(tmp_path / "base")])
+    families = ("ordered_visit", "strictly_ordered_visit", "delayed_reaction")
+    ann.main(common + ["--pairs", "30", "--pair-families", ",".join(families),
+                       "--out", str(tmp_path / "more")])
+    _, base = ann.read_patterns(tmp_path / "base")
+    _, more = ann.read_patterns(tmp_path / "more")
+    assert [e.to_json() for e in more[:20]] == [e.to_json() for e in base]
+    extra = more[20:]
+    assert 25 <= len(extra) <= 30 and {e.family for e in extra} == set(families)
+    assert all(_over_two_landmarks(e) for e in extra)
+    assert not {e.utterance for e in base} & {e.utterance for e in extra}
+    with pytest.raises(SystemExit):
+        ann.main(common + ["--pairs", "5", "--out", str(tmp_path / "none")])
+
+
 def test_annotated_orders_of_three_or_more_are_told_from_their_misreadings() -> None:
     # the annotator passes each task's order to the traces: a strict order's examples break
     # the ordered reading, an ordered visit's break the sequence (each checked on the rows

@@ -540,7 +540,8 @@ class PatternAnnotator:
     """Writes synthetic instructions of every mission pattern over many maps' landmarks."""
 
     def __init__(self, maps: Sequence[LandmarkMap], seed: int, focus: Sequence[str] = (),
-                 bare_share: float | None = None):
+                 bare_share: float | None = None, focus_share: float = P_FOCUS,
+                 pairs_only: bool = False):
         if not maps:
             raise ValueError("the pattern annotator needs at least one map")
         unknown = sorted(set(focus) - set(patterns.FAMILIES))
@@ -550,6 +551,8 @@ class PatternAnnotator:
         self.maps = list(maps)
         self.focus = tuple(focus)
         self.bare_share = bare_share  # grammar.render's: how often a sequence is a bare list
+        self.focus_share = focus_share
+        self.pairs_only = pairs_only  # lists of two: the grammar says orders back to front
         self.rng = random.Random(f"patterns:{seed}")
 
     def examples(self, n: int) -> list[PatternExample]:
@@ -563,7 +566,7 @@ class PatternAnnotator:
     def example(self) -> PatternExample | None:
         rng = self.rng
         lmap = rng.choice(self.maps)
-        if self.focus and rng.random() < P_FOCUS:
+        if self.focus and rng.random() < self.focus_share:
             family = rng.choice(self.focus)
         else:
             family = (rng.choice(FLIGHT_FAMILIES) if rng.random() < P_FLIGHT
@@ -605,7 +608,8 @@ class PatternAnnotator:
             intent = grammar.PatternIntent(family, tuple(props), count)
             formula = build.build(props[0], count)
         else:
-            low, high = _LIST_SIZES.get(family, (2, 2) if build.takes == "pair" else (1, 1))
+            low, high = ((2, 2) if build.takes == "pair" or self.pairs_only and
+                         build.takes == "list" else _LIST_SIZES.get(family, (1, 1)))
             props = self._pick(lmap, rng.randint(low, high))
             intent = grammar.PatternIntent(family, tuple(props))
             formula = build.build(*((props,) if build.takes == "list" else props))
@@ -711,10 +715,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--bare-share", type=float, metavar="P",
                         help="with --patterns: say a sequence as a bare list of its places "
                              "(\"A, B, C\") with probability P (default: one of its phrasings)")
+    parser.add_argument("--pairs", type=int, default=0, metavar="N",
+                        help="with --patterns: then N more from --pair-families alone, each "
+                             "over two landmarks (the grammar says orders back to front only "
+                             "for pairs), drawn with seed S+1000; utterances already drawn are "
+                             "dropped")
+    parser.add_argument("--pair-families", default="", metavar="FAMILIES",
+                        help="with --pairs: comma-separated families (repeat one to weight it)")
     args = parser.parse_args(argv)
     if args.patterns is not None:
-        if args.patterns < 1:
-            parser.error("--patterns must be at least 1")
+        if args.patterns < 1 or args.pairs < 0:
+            parser.error("--patterns must be at least 1 and --pairs not negative")
+        if args.pairs and not args.pair_families:
+            parser.error("--pairs needs --pair-families")
         if args.bare_share is not None and not 0.0 <= args.bare_share <= 1.0:
             parser.error("--bare-share must be a probability, from 0 to 1")
         maps = pattern_maps(args.random_maps, seed=args.seed)
@@ -722,9 +735,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             annotator = PatternAnnotator(maps, args.seed,
                                          [f for f in args.focus.split(",") if f],
                                          args.bare_share)
+            pairs = PatternAnnotator(maps, args.seed + 1000,
+                                     [f for f in args.pair_families.split(",") if f],
+                                     args.bare_share, focus_share=1.0, pairs_only=True)
         except ValueError as exc:
             parser.error(str(exc))
         examples = annotator.examples(args.patterns)
+        said = {e.utterance for e in examples}
+        examples += [e for e in pairs.examples(args.pairs) if e.utterance not in said]
         write_patterns(maps, examples, args.out)
         print(f"ltl-annotate: {len(examples)} pattern instructions over {len(maps)} maps -> "
               f"{args.out / PATTERNS_FILE}")
