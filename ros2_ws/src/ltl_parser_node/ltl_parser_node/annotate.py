@@ -608,8 +608,8 @@ class PatternAnnotator:
             intent = grammar.PatternIntent(family, tuple(props), count)
             formula = build.build(props[0], count)
         else:
-            low, high = ((2, 2) if build.takes == "pair" or self.pairs_only and
-                         build.takes == "list" else _LIST_SIZES.get(family, (1, 1)))
+            two = build.takes == "pair" or (self.pairs_only and build.takes == "list")
+            low, high = (2, 2) if two else _LIST_SIZES.get(family, (1, 1))
             props = self._pick(lmap, rng.randint(low, high))
             intent = grammar.PatternIntent(family, tuple(props))
             formula = build.build(*((props,) if build.takes == "list" else props))

@@ -548,9 +548,9 @@ def lasso_traces(rng: random.Random, f: Formula, n_positive: int = 8,
     pos, neg = sorted(positive, key=_canonical), sorted(negative, key=_canonical)
     rng.shuffle(pos)
     rng.shuffle(neg)
-    # the first positive's fadings are kept whatever the rivals (a beam's reading may visit
-    # in any order, or ask for a visit to what only triggers a reaction), the others' only
-    # where a rival needs them
+    # the first 2 x |props| fadings (the first positive's when its cycle meets every landmark)
+    # are kept whatever the rivals (a beam's reading may visit in any order, or ask for a visit
+    # to what only triggers a reaction), the others only where a rival needs them
     faded = [(t, holds(f, t)) for lasso in pos[:n_positive] for t in faded_lassos(lasso, props)]
     first = faded[:2 * len(props)]
     kept = [t for t, ok in first if ok and t not in pos[:n_positive]]
