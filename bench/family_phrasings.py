@@ -7,6 +7,7 @@ plans on Helsinki (run by hand, prints one line per phrasing and the count).
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass
 from pathlib import Path
 
 from ltl_parser_node import patterns as P
@@ -14,7 +15,7 @@ from ltl_parser_node.interfaces import InstructionService
 from ltl_parser_node.semantics import equivalent
 from ltl_planner_node import ltl
 from ltl_planner_node.planner import PlanningError, plan
-from osm_map_server.environment import load_environment
+from osm_map_server.environment import Environment, load_environment
 
 ROOT = Path(__file__).resolve().parents[1]
 ATENEUM, PORTHANIA, KAISA = "at_ateneum", "at_porthania", "at_kaisa_talo"
@@ -53,6 +54,33 @@ PHRASINGS = [
 ]
 
 
+@dataclass(frozen=True)
+class Reading:
+    """How the parser read one instruction."""
+    ok: bool  # the reading is equivalent to the intended formula
+    planned: bool | None  # its plan satisfies the intended formula; None when not flown
+    said: str  # the reading (infix) or the parser's error
+
+
+def start_cell(env: Environment, start: str | None) -> int:
+    """Where a mission starts: the landmark's cell, or the map's home without one."""
+    return env.home_cell if start is None else env.landmark(start).cell
+
+
+def score(service: InstructionService, env: Environment, text: str, intended: ltl.Formula,
+          finite: bool, start: str | None) -> Reading:
+    """Read `text`; a finite mission read right is also planned from `start`, and its path
+    checked against the intended formula (a reading can be equivalent yet plan badly)."""
+    result = service.answer(text)
+    ok = result["error"] is None and equivalent(result["postfix"], intended)
+    planned = None
+    if ok and finite:
+        try:
+            path = plan(env.graph, result["postfix"], start_cell(env, start))
+            planned = ltl.accepts(intended, [env.graph.nodes[c]["props"] for c in path.cells])
+        except PlanningError:
+            planned = False
+    return Reading(ok, planned, result["infix"] or result["error"])
 
 
 def main() -> None:
@@ -63,22 +91,14 @@ def main() -> None:
     service = InstructionService.load(args.model, env)
     read = flown = 0
     for text, intended, finite in PHRASINGS:
-        result = service.answer(text)
-        ok = result["error"] is None and equivalent(result["postfix"], intended)
-        planned = "-"
-        if ok and finite:
-            anchored = text.startswith(("From the Ateneum", "Stay at the Ateneum"))
-            start = env.landmark(ATENEUM if anchored else "at_the_lantern_carriers").cell
-            try:
-                path = plan(env.graph, result["postfix"], start)
-                planned = ltl.accepts(intended, [env.graph.nodes[c]["props"]
-                                                 for c in path.cells])
-            except PlanningError:
-                planned = False
-            flown += bool(planned)
-        read += ok
-        print(f"{'ok ' if ok else 'NO '} planned={planned!s:<5} {text}  ->  "
-              f"{result['infix'] or result['error']}")
+        anchored = text.startswith(("From the Ateneum", "Stay at the Ateneum"))
+        reading = score(service, env, text, intended, finite,
+                        ATENEUM if anchored else "at_the_lantern_carriers")
+        flown += bool(reading.planned)
+        read += reading.ok
+        planned = "-" if reading.planned is None else reading.planned
+        print(f"{'ok ' if reading.ok else 'NO '} planned={planned!s:<5} {text}  ->  "
+              f"{reading.said}")
     print(f"read {read}/{len(PHRASINGS)}; planned and satisfying {flown}/"
           f"{sum(f for _, _, f in PHRASINGS)}")
 
