@@ -8,6 +8,9 @@ grammar, the other phrasing benches or any data set, and committed before any mo
 Grammar writers: do not read the rows or run --rows, or the set stops being held out.
 
     .venv/bin/python bench/heldout_phrasings.py [--model models/helsinki] [--rows] [--check]
+
+First readings, on 0ea707c: models/helsinki read 75/108, planned and satisfying 65/97;
+models/general 56/108 and 49/97.
 """
 from __future__ import annotations
 
