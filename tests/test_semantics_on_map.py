@@ -182,3 +182,20 @@ def test_pattern_evaluation_reports_strict_and_on_map_equivalence(monkeypatch, t
     strict = evaluate_patterns(_service(monkeypatch, load_environment("sail-grid")),
                                read_rows(csv))
     assert strict["exclusive_propositions"] is False and strict["on_map"] == strict["equivalent"]
+
+
+def test_a_reading_too_large_to_check_on_a_random_trace_is_compared_not_raised(monkeypatch) -> None:
+    # A decoded reading whose progression outgrows the limits on a short trace (test_ltl's
+    # BLOW_UP, the depth limit lowered so it does within the random traces' 10 states) made
+    # `equivalent` raise from its trace search: ltl-eval --patterns stopped, and the parser
+    # answered an error for the instruction. Such a trace shows nothing; later steps decide.
+    from test_ltl import BLOW_UP
+    said = BLOW_UP.replace("at_", "at_deep_")  # propositions of its own: no progression cached
+    blow_up = ltl.parse_postfix(said)
+    respelled = ltl.parse_postfix(said.replace("at_deep_a F", "at_deep_a at_deep_a F X |", 1))
+    assert ltl.simplify(blow_up) != ltl.simplify(respelled)  # F a spelled a | X F a
+    monkeypatch.setattr(ltl, "MAX_PROGRESSION_DEPTH", 12)
+    with pytest.raises(ltl.ProgressionTooLarge):
+        ltl.accepts(blow_up, [frozenset()] * 5)
+    assert distinguishing_trace(blow_up, respelled) is None  # equivalent: no trace tells them
+    assert equivalent(blow_up, respelled, timeout_s=0) is False  # undecided without MONA

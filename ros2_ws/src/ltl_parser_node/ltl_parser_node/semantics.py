@@ -84,13 +84,19 @@ def all_letters(props: Sequence[str], exclusive: bool = False) -> list[frozenset
 def distinguishing_trace(f: ltl.Formula, g: ltl.Formula, tries: int = TRACE_TRIES,
                          seed: int = 0, exclusive: bool = False) -> list[frozenset[str]] | None:
     """A trace accepted by exactly one of f and g, from random traces of up to 10 states
-    over their propositions (exclusive: at most one of them per state; None: none found)."""
+    over their propositions (exclusive: at most one of them per state; None: none found).
+    A trace on which either's progression grows past the limits (`ltl.ProgressionTooLarge`)
+    shows nothing and is passed over: a decoded reading may do that, and the later steps of
+    `equivalent` decide the pair."""
     props = sorted(ltl.propositions(f) | ltl.propositions(g))
     rng = random.Random(seed)
     for i in range(tries):
         trace = [_letters(props, rng, exclusive) for _ in range(1 + i % 10)]
-        if ltl.accepts(f, trace) != ltl.accepts(g, trace):
-            return trace
+        try:
+            if ltl.accepts(f, trace) != ltl.accepts(g, trace):
+                return trace
+        except ltl.ProgressionTooLarge:
+            continue
     return None
 
 
