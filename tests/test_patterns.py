@@ -490,6 +490,14 @@ def test_faded_lassos_leave_each_landmark_after_the_rounds_or_never_visit_it() -
     ("visit", 2, 0, ("stop at Alpha Hall and at Beta Park, in either order",
                      "you pick which one first")),
     ("visit", 3, 0, ("; any order is fine", "the order is up to you")),
+    # lists of three named out of turn, with the right intent's words
+    ("sequenced_visit", 3, 0, ("but start with Alpha Hall", " last, and before it Alpha Hall",
+                               "stop at Beta Park between Alpha Hall and Gamma Pier")),
+    ("ordered_visit", 3, 0, ("Gamma Pier only after Beta Park, and Beta Park only after Alpha Hall",
+                             "Gamma Pier must not be visited before Beta Park, nor Beta Park "
+                             "before Alpha Hall", "none of them before its turn")),
+    ("strictly_ordered_visit", 3, 0, ("each only once before moving on to the next",
+                                      ", but start with Alpha Hall; visit each only once")),
     ("delayed_reaction", 2, 0, ("whenever you pass Alpha Hall, head to Beta Park afterwards",)),
     ("prompt_reaction", 2, 0, ("whenever you pass Alpha Hall, head straight to Beta Park",)),
 ])
@@ -500,6 +508,54 @@ def test_the_grammar_says_counts_orders_and_patrols_in_these_words(family, k, co
     texts = {grammar.render(intent, names, random.Random(i)) for i in range(3000)}
     for words in said:
         assert any(words in t for t in texts), (family, words)
+
+
+NAMES = ["Alpha Hall", "Beta Park", "Gamma Pier", "Delta Dock", "Epsilon Inn"]
+
+
+@pytest.mark.parametrize("k", [3, 4, 5])
+@pytest.mark.parametrize("family", P.ORDER_FAMILIES)
+def test_a_list_of_three_or_more_is_said_in_other_orders_than_it_is_flown(family, k) -> None:
+    # people name the goal first or a stop late ("visit C last, and before it A, then B";
+    # "go to B, then C, but start with A"; "go to A then C, and stop at B between A and C").
+    # Said front to back only (1.2 % of the 3+ orders of seed-63 data named otherwise), the
+    # served model bound an unseen wording's landmarks in the order they were named
+    names = NAMES[:k]
+    intent = grammar.PatternIntent(family, tuple(names))
+    named = [sorted(names, key=grammar.render(intent, names, random.Random(i)).find)
+             for i in range(1500)]
+    for shape in (names[::-1], names[1:] + names[:1], names[-1:] + names[:-1]):
+        assert shape in named, (family, shape)
+    put_in_between = [o for o in named if o[-1] in names[1:-1]
+                      and o[:-1] == [n for n in names if n != o[-1]]]
+    assert put_in_between, family
+    assert sum(o != names for o in named) / len(named) > 0.2
+    # each order it is named in is one the training search reads it in
+    assert all(names in P.spoken_orders(o) for o in named), family
+
+
+def test_annotated_orders_named_out_of_turn_are_offered_to_the_search_in_turn() -> None:
+    # the annotator's order instructions over 3+ landmarks: more than a fifth are named in another
+    # order than flown, and for each the search is offered the intent (full reward)
+    from ltl_parser_node.train_general import pattern_reward
+    maps = [ann.random_map(random.Random(i), i) for i in range(2)]
+    matchers = {m.name: LandmarkMatcher(m.table()) for m in maps}
+    examples = ann.PatternAnnotator(maps, seed=8, focus=P.ORDER_FAMILIES,
+                                    focus_share=1.0).examples(150)
+    checked = out_of_turn = 0
+    for e in examples:
+        formula = ltl.parse_postfix(e.formula)
+        props = ltl.propositions(formula)
+        order = list(dict.fromkeys(p for s in e.positive[0] for p in sorted(s) if p in props))
+        if len(order) < 3 or len(e.formula.split()) > 64 or \
+                ltl.to_postfix(P.FAMILIES[e.family].build(order)) != e.formula:
+            continue  # an avoid clause, or over the parser's length
+        named = mentioned_landmarks(e.utterance, matchers[e.map_name])
+        checked += 1
+        out_of_turn += named != order
+        rewards = [pattern_reward(e, p, set(named)) for p in P.proposals(named, max_tokens=64)]
+        assert max(rewards) == 1.0, e.utterance
+    assert checked >= 20 and out_of_turn / checked > 0.2, (checked, out_of_turn)
 
 
 def test_avoiding_a_place_until_another_is_said_with_every_verb_of_going_there() -> None:

@@ -10,6 +10,15 @@ count ("twice", "3 times"), and for an order said pair by pair {N} what must not
 ("B before A or C before B") and {R} what must not come back early ("A again before B or B
 again before C").
 
+A list of three or more is also said in another order than it is flown (`REORDERED`), as people
+do when they think of the goal first or remember a stop late: back to front ({B}: "C, before
+that B, before that A"), the last stop first ({z} the last, {H} the stops before it as a
+sequence: "visit C last, and before it A, then B"), the first stop named last ({T} the stops
+after the first as a sequence: "go to B, then C, but start with A"), one stop put in between
+({I} the sequence without the stop {m}, which comes between {p} and {q}: "go to A then C, and
+stop at B between A and C"), and the order as a chain said back to front ({Q} "C only after B,
+and B only after A", {K} "C before B or B before A", {P} "C after B, and B after A").
+
 A list of places said with no verb ("Porthania, Kinopalatsi, Ateneum", "A and B", "A, then B")
 is a route: each place visited, in the order said (`sequenced_visit`). That is how a person
 reads out stops to a driver; it is never an avoidance, which English always says with a word
@@ -448,6 +457,63 @@ TEMPLATES: dict[str, tuple[str, ...]] = {
 """The phrasings of each family; a family with a "2" twin has phrasings that need exactly two
 landmarks (the twin is used for pairs besides the list phrasings), "visit1" is visit of one."""
 
+REORDERED: dict[str, tuple[str, ...]] = {
+    "sequenced_visit": (
+        "{v} {B}", "{v} {z} last, and before it {H}", "save {z} for last; before it, {v} {H}",
+        "{v} {z} after {H}", "{v} {T}, but start with {a}", "{v} {T}, but begin at {a}",
+        "{v} {T}, but {v} {a} before all of them", "{v} {T}; before any of them, {v} {a}",
+        "{v} {I}, and stop at {m} between {p} and {q}",
+        "{v} {I}, with a stop at {m} on the way from {p} to {q}", "{v} {P}",
+        "{v} {I}, and somewhere between {p} and {q}, {v} {m}",
+    ),
+    "ordered_visit": (
+        "{Q}; {v} each of them", "{Q}, and make sure every one of them is visited",
+        "do not {v} {K}, and {v} all of them", "never {v} {K}; each of them must be visited",
+        "{v} {z} last, and before it {H}, none of them before its turn",
+        "{v} {z}, but only after {H}, and none of those out of turn",
+        "{v} {T} in that order, but start with {a}, and go to none of them before its turn",
+        "{v} {T}, none before its turn, and not one of them before {a}",
+        "{v} {I} in that order, and {m} between {p} and {q}, with no place visited before "
+        "its turn",
+        "{v} {B}, and none of them before its turn",
+        "{v} all of them, but {Q}", "visiting {K} is not allowed, and each must be visited",
+    ),
+    "strictly_ordered_visit": (
+        "{v} {z} last and before it {H}, each only once before moving on to the next",
+        "{v} {T} in that order, but start with {a}; visit each only once before the next",
+        "{v} {B}, visiting each only once before going on to the next",
+        "{v} {I} in strict order, and {m} between {p} and {q}, each one time only before "
+        "the next",
+        "{Q}; {v} each of them, and never go back to one before reaching the next",
+        "do not {v} {K}, {v} all of them, and do not return to one before reaching the next",
+        "{v} {T}, each once and in that order, but begin at {a}, just once, before all of them",
+        "{v} {z}, but only after {H}, each of those once, without going back before the next",
+    ),
+}
+"""Phrasings of lists of three or more that name the stops in another order than they are
+flown (the module docstring says how); besides the family's others, lists of 3+ only."""
+
+BACKWARD_STYLES: tuple[Callable[[Sequence[str]], str], ...] = (
+    lambda xs: ", before that ".join(xs[::-1]),
+    lambda xs: ", and before that ".join(xs[::-1]),
+    lambda xs: ", preceded by ".join(xs[::-1]),
+    lambda xs: " after ".join(xs[::-1]),
+    lambda xs: ", which comes after ".join(xs[::-1]),
+)
+"""A sequence said back to front, the last stop first."""
+
+ONLY_AFTER_STYLES: tuple[Callable[[Sequence[tuple[str, str]]], str], ...] = (
+    lambda ps: ", and ".join(f"{b} only after {a}" for a, b in ps),
+    lambda ps: "; ".join(f"{b} not before {a}" for a, b in ps),
+    lambda ps: f"{ps[0][1]} may only be visited after {ps[0][0]}"
+    + "".join(f", and {b} only after {a}" for a, b in ps[1:]),
+    lambda ps: f"{ps[0][1]} must not be visited before {ps[0][0]}"
+    + "".join(f", nor {b} before {a}" for a, b in ps[1:]),
+    lambda ps: ", and ".join(f"{b} not until {a} has been visited" for a, b in ps),
+)
+"""An order said as a chain from the last pair back ({Q}), over (earlier, later) pairs given
+last pair first: "C only after B, and B only after A"."""
+
 BARE: dict[str, tuple[str, ...]] = {
     "sequenced_visit": ("{C}", "{S}", "{L}", "{C}, one after another", "{L}, in the order I said"),
     "sequenced_visit2": ("{a}, then {b}", "{a} and then {b}", "{a}, {b}", "{a} and {b}",
@@ -528,6 +594,12 @@ SEQUENCE_STYLES: tuple[Callable[[Sequence[str], random.Random], str], ...] = (
 )
 
 
+INNER_SEQUENCE_STYLES = tuple(SEQUENCE_STYLES[i] for i in (0, 1, 2, 3, 4, 9))
+"""The sequence styles that fit inside a longer phrase: without "first ... and finally",
+"lastly" or a full stop, which would contradict the stop said first or last around them, nor
+"in that order", which the phrase says itself."""
+
+
 def list_phrase(xs: Sequence[str], joiner: str, rng: random.Random) -> str:
     """ "A", "A and B", "A, B and C" / "A, B, and C" / "A and B and C"."""
     if len(xs) == 1:
@@ -563,7 +635,7 @@ def templates_for(intent: PatternIntent, bare: bool = True) -> tuple[str, ...]:
         return said(f"{family}2") + said(family)
     if family == "choice" and k != 2:
         return tuple(t for t in TEMPLATES[family] if "{b}" not in t)
-    return said(family)
+    return said(family) + (REORDERED.get(family, ()) if k >= 3 else ())
 
 
 def bare_templates(intent: PatternIntent) -> tuple[str, ...]:
@@ -592,4 +664,20 @@ def render(intent: PatternIntent, names: Sequence[str], rng: random.Random,
         slots["N"] = list_phrase([f"{b} before {a}" for a, b in pairs], "or", rng)
     if "{R}" in template:
         slots["R"] = list_phrase([f"{a} again before {b}" for a, b in pairs], "or", rng)
+    if any(template in said for said in REORDERED.values()):
+        slots.update(reordered_slots(names, rng))
     return template.format(**slots)
+
+
+def reordered_slots(names: Sequence[str], rng: random.Random) -> dict[str, str]:
+    """The slots of `REORDERED` (module docstring) for a list of three or more."""
+    pairs_back = list(zip(names, names[1:]))[::-1]
+    i = rng.randrange(1, len(names) - 1)  # the stop put in between, never the first or last
+    sequence = rng.choice(INNER_SEQUENCE_STYLES)
+    return {"z": names[-1], "H": sequence(list(names[:-1]), rng),
+            "T": sequence(list(names[1:]), rng), "B": rng.choice(BACKWARD_STYLES)(names),
+            "I": sequence(list(names[:i]) + list(names[i + 1:]), rng), "m": names[i],
+            "p": names[i - 1], "q": names[i + 1],
+            "Q": rng.choice(ONLY_AFTER_STYLES)(pairs_back),
+            "K": list_phrase([f"{b} before {a}" for a, b in pairs_back], "or", rng),
+            "P": ", and ".join(f"{b} after {a}" for a, b in pairs_back)}

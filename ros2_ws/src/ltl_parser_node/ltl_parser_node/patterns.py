@@ -224,6 +224,30 @@ def _say_landing_route(names: Sequence[str]) -> str:
     return f"{_then(names[:-1])}, then {last}" if len(names) > 1 else last
 
 
+ORDER_FAMILIES = ("sequenced_visit", "ordered_visit", "strictly_ordered_visit")
+"""The families whose formula depends on the order of their list."""
+
+
+def spoken_orders(ps: Sequence[str]) -> list[list[str]]:
+    """The visit orders English may mean by a list named in the order ps (grammar's
+    `REORDERED`): as named, back to front, the one named last flown first or between two others
+    ("B, then C, but start with A"; "A then C, and B in between"), the one named first flown
+    last ("C last; before it A, then B"), the first two swapped ("not B before A or C before
+    B, and ..."). For three landmarks that is every order; for five, 8 of 120, so that the
+    search is offered these without every permutation."""
+    ps = list(ps)
+    orders = [ps, ps[::-1]]
+    if len(ps) > 2:
+        *head, last = ps
+        orders += [head[:i] + [last] + head[i:] for i in range(len(head))]
+        orders += [ps[1:] + ps[:1], ps[1::-1] + ps[2:]]
+    unique: list[list[str]] = []
+    for order in orders:
+        if order not in unique:
+            unique.append(order)
+    return unique
+
+
 @dataclass(frozen=True)
 class Family:
     """A pattern family: how many landmarks it takes ('list': 1-5, 'pair': 2, 'one': 1,
@@ -236,12 +260,15 @@ class Family:
     say: Callable[..., str]
 
     def instances(self, ps: Sequence[str]) -> list[Formula]:
-        """The family over the given landmarks: lists in the order given and reversed, the
-        first two as a pair both ways, counts 1..MAX_COUNT of the first landmark. A list is
-        also taken back to front because English names the later stop first as often as not
-        ("B, but not before A", "B only after A"): in the order named only, the training
-        search was never offered the ordered visit of such a phrasing, and the model learned
-        the best-rewarded reading it was offered (the sequence, or `!b U a`)."""
+        """The family over the given landmarks: lists in the order given and reversed (an
+        order family's in each of `spoken_orders`), the first two as a pair both ways, counts
+        1..MAX_COUNT of the first landmark. A list is also taken back to front because English
+        names the later stop first as often as not ("B, but not before A", "B only after A"):
+        in the order named only, the training search was never offered the ordered visit of
+        such a phrasing, and the model learned the best-rewarded reading it was offered (the
+        sequence, or `!b U a`)."""
+        if self.takes == "list" and self.name in ORDER_FAMILIES:
+            return [self.build(order) for order in spoken_orders(ps)]
         if self.takes == "list":
             return [self.build(ps)] + ([self.build(ps[::-1])] if len(ps) > 1 else [])
         if self.takes == "pair":
