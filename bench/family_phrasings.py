@@ -61,6 +61,11 @@ class Reading:
     planned: bool | None  # its plan satisfies the intended formula; None when not flown
     said: str  # the reading (infix) or the parser's error
 
+    def line(self, text: str) -> str:
+        """One row of a phrasing bench's listing: verdict, plan, the text and its reading."""
+        planned = "-" if self.planned is None else self.planned
+        return f"{'ok ' if self.ok else 'NO '} planned={planned!s:<5} {text}  ->  {self.said}"
+
 
 def start_cell(env: Environment, start: str | None) -> int:
     """Where a mission starts: the landmark's cell, or the map's home without one."""
@@ -96,9 +101,7 @@ def main() -> None:
                         ATENEUM if anchored else "at_the_lantern_carriers")
         flown += bool(reading.planned)
         read += reading.ok
-        planned = "-" if reading.planned is None else reading.planned
-        print(f"{'ok ' if reading.ok else 'NO '} planned={planned!s:<5} {text}  ->  "
-              f"{reading.said}")
+        print(reading.line(text))
     print(f"read {read}/{len(PHRASINGS)}; planned and satisfying {flown}/"
           f"{sum(f for _, _, f in PHRASINGS)}")
 

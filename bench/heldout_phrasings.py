@@ -340,9 +340,7 @@ def main() -> None:
         flights[row.family] += finite(row)
         flown[row.family] += bool(reading.planned)
         if args.rows:
-            planned = "-" if reading.planned is None else reading.planned
-            print(f"{'ok ' if reading.ok else 'NO '} planned={planned!s:<5} [{row.family}] "
-                  f"{row.text}  ->  {reading.said}")
+            print(reading.line(f"[{row.family}] {row.text}"))
     for family in total:
         print(f"{family:<24} read {read[family]:>2}/{total[family]:<2}  planned and satisfying "
               f"{flown[family]}/{flights[family]}")
