@@ -103,14 +103,35 @@ def test_order_traces_break_what_a_misreading_of_the_order_ignores(formula, misr
     assert misreading in P.rivals(formula, order=order)
 
 
-def test_order_contrasts_step_out_of_the_order_once_at_each_pair() -> None:
-    # the stops of each flight (away between every two): in order, b early, a re-entered
+def test_order_contrasts_step_out_of_the_order_once_and_twice_at_each_pair() -> None:
+    # the stops of each flight (away between every two): in order, one short, b early once
+    # and twice, a re-entered once and twice
     away = frozenset((P.OTHER,))
     made = P.order_contrasts([A, B, C])
     assert all(t[0] == away and t[-1] == away and all(s == away for s in t[::2]) for t in made)
-    flights = {tuple(next(iter(s)) for s in t if s != away) for t in made}
-    assert flights == {(A, B, C), (B, A, B, C), (A, A, B, C), (A, C, B, C), (A, B, B, C)}
+    flights = [tuple(next(iter(s)) for s in t if s != away) for t in made]
+    assert sorted(flights) == sorted({
+        (A, B, C), (A, B), (B, A, B, C), (B, B, A, B, C), (A, A, B, C), (A, A, A, B, C),
+        (A, C, B, C), (A, C, C, B, C), (A, B, B, C), (A, B, B, B, C)})
     assert P.order_contrasts([A]) == []
+
+
+@pytest.mark.parametrize("intent, misreading", [
+    (P.strictly_ordered_visit([A, B]), P.ordered_visit([A, B])),
+    (P.strictly_ordered_visit([A, B, C]), P.ordered_visit([A, B, C])),
+    (P.ordered_visit([A, B]), P.sequenced_visit([A, B])),
+    (P.ordered_visit([A, B, C]), P.sequenced_visit([A, B, C])),
+    (P.ordered_visit([A, B]), ("F", P.ordered_visit([A, B]))),
+    (P.ordered_visit([A, B, C]), ltl.conj(("U", ("!", B), A), ("U", ("!", C), B))),
+])
+def test_an_order_misreading_accepts_at_least_two_breaking_flights(intent, misreading) -> None:
+    # a misreading that accepts one breaking trajectory keeps a fifth of the reward
+    # (train_general.BREAKING_ACCEPTED), enough to be learned beside the intent; on two, 1/25
+    order = [A, B, C][:len(ltl.propositions(intent))]
+    for seed in range(3):
+        found = P.traces(random.Random(seed), intent, order=order)
+        assert all(P.holds(misreading, t) for t in found.positive), seed
+        assert sum(P.holds(misreading, t) for t in found.negative) >= 2, seed
 
 
 def test_a_patrol_is_told_by_lassos_from_ending_at_both() -> None:

@@ -696,22 +696,28 @@ def traces(rng: random.Random, f: Formula, n_positive: int = 8, n_negative: int 
 
 
 def order_contrasts(order: Sequence[str]) -> list[Trace]:
-    """Flights through the landmarks in this order, away between stops, and the same flight
-    stepping out of the order once at each pair a, b: b visited early (b, a, b), and a left
-    and re-entered before b (a, a, b). A list task is labelled on each: they tell an ordered
-    visit from a sequence (which allows b before a) and a strict order from an ordered visit
-    (which allows going back to a), the readings random traces seldom show apart."""
+    """Flights through the landmarks in this order, away between stops, the same flight
+    stopped one landmark short, and the flight stepping out of the order at each pair a, b:
+    b visited early once and twice (b, a, b; b, b, a, b), and a left and re-entered once and
+    twice before b (a, a, b; a, a, a, b). A list task is labelled on each: they tell an
+    ordered visit from a sequence (which allows b before a), a strict order from an ordered
+    visit (which allows going back to a), and an ordered visit from its untils without the
+    last visit, the readings random traces seldom show apart. Each misreading is shown on two
+    flights, not one: a reading that accepts one breaking flight keeps BREAKING_ACCEPTED (0.2)
+    of the reward, so with one contrast the ordered reading of a strict order kept a sixth of
+    an instruction's training weight (run e1's memory, session 13)."""
     if len(order) < 2:
         return []
     away = frozenset((OTHER,))
 
     def flight(stops: Sequence[str]) -> Trace:
         return (away, *(state for p in stops for state in (frozenset((p,)), away)))
-    out = [flight(order)]
+    out = [flight(order), flight(order[:-1])]
     for i, (a, b) in enumerate(zip(order, order[1:])):
         head, tail = list(order[:i]), list(order[i + 2:])
-        out += [flight([*head, b, a, b, *tail]), flight([*head, a, a, b, *tail])]
-    return out
+        out += [flight([*head, *stops, *tail])
+                for stops in ([b, a, b], [b, b, a, b], [a, a, b], [a, a, a, b])]
+    return list(dict.fromkeys(out))
 
 
 def visit_counts(p: str) -> list[Trace]:
