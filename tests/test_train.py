@@ -8,8 +8,8 @@ import torch
 from ltl_planner_node import ltl
 from ltl_parser_node.data import load_city
 from ltl_parser_node.model import SemanticParser
-from ltl_parser_node.train import (CityTask, Rewarder, TrainConfig, Trainer, main, proposals,
-                                   sequence_formula)
+from ltl_parser_node.train import (CityTask, Rewarder, TrainConfig, Trainer, epoch_lr, main,
+                                   proposals, sequence_formula)
 from osm_map_server.environment import load_environment
 from ros_graph import shared_data
 
@@ -106,6 +106,19 @@ def test_training_is_deterministic_under_a_seed_and_resumable(cambridge, tmp_pat
         assert [h[key] for h in resumed.history] == [h[key] for h in straight.history]
     a, b = straight.parser.network.state_dict(), resumed.parser.network.state_dict()
     assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_the_learning_rate_falls_over_the_last_epochs_to_its_end_value(cambridge, tmp_path):
+    config = TrainConfig(epochs=5, lr=1e-3, decay_epochs=2, lr_end=1e-5)
+    assert [epoch_lr(config, e) for e in range(1, 6)] == pytest.approx(
+        [1e-3, 1e-3, 1e-3, 1e-4, 1e-5])
+    assert epoch_lr(TrainConfig(epochs=5, lr=1e-3), 5) == 1e-3  # no decay by default
+    task, train, dev = cambridge
+    trainer = Trainer(task, train[:4], dev[:2], TrainConfig(
+        epochs=3, seed=3, batch_size=2, decay_epochs=2, lr_end=1e-5))
+    trainer.fit(tmp_path, time.monotonic())
+    assert [h["lr"] for h in trainer.history] == pytest.approx([1e-3, 1e-4, 1e-5])
+    assert trainer.optimizer.param_groups[0]["lr"] == pytest.approx(1e-5)  # what Adam used
 
 
 def test_the_command_line_trains_and_writes_a_loadable_model(tmp_path, capsys):

@@ -78,6 +78,20 @@ class TrainConfig:
     word_dropout: float = 0.0
     memory_size: int = 0  # rewarded formulas remembered per example (the best); 0: all
     rename: float = 0.0  # SAIL: share of examples read renamed each time (`sail.Renaming`)
+    decay_epochs: int = 0  # the last epochs over which lr falls to lr_end (`epoch_lr`); 0: none
+    lr_end: float = 1e-4
+
+
+def epoch_lr(config: TrainConfig, epoch: int) -> float:
+    """The learning rate of epoch ``epoch`` (from 1): ``config.lr``, then over the last
+    ``decay_epochs`` of ``config.epochs`` falling geometrically to ``lr_end`` in the last. At a
+    constant lr the dev goal of a general parser swung by 2.5 points from epoch to epoch, so
+    which epoch selection kept was luck; small late steps settle it."""
+    full = config.epochs - config.decay_epochs
+    if config.decay_epochs <= 0 or epoch <= full:
+        return config.lr
+    done = min(epoch - full, config.decay_epochs) / config.decay_epochs
+    return config.lr * (config.lr_end / config.lr) ** done
 
 
 @dataclass
@@ -353,7 +367,10 @@ class Trainer:
     def fit(self, out: Path, started: float) -> dict:
         deadline = started + 60.0 * self.config.max_minutes
         while self.epoch < self.config.epochs and self.clock() < deadline:
-            stats = self.run_epoch(deadline)
+            lr = epoch_lr(self.config, self.epoch + 1)
+            for group in self.optimizer.param_groups:
+                group["lr"] = lr
+            stats = {**self.run_epoch(deadline), "lr": lr}
             self.epoch += 1
             dev = self.dev_scores()
             stats.update(epoch=self.epoch, minutes=(self.clock() - started) / 60.0,

@@ -340,6 +340,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--lr", type=float, default=TrainConfig.lr,
                     help="Adam learning rate (the paper's 0.001); a fine-tune from --init may "
                          "want less, so that it does not walk away from what it starts with")
+    ap.add_argument("--decay-epochs", type=int, default=0, metavar="N",
+                    help="over the last N of --epochs, let the lr fall geometrically to "
+                         "--lr-end, reached in the last epoch (default 0: a constant lr)")
+    ap.add_argument("--lr-end", type=float, default=TrainConfig.lr_end,
+                    help="the last epoch's lr under --decay-epochs")
     ap.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
     ap.add_argument("--init", type=Path,
                     help="start from this trained general parser (vocabulary and weights)")
@@ -351,7 +356,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     signals = DEFAULT_SIGNALS + ("alt",) if args.alt else DEFAULT_SIGNALS
     config = TrainConfig(epochs=args.epochs, seed=args.seed, signals=signals,
                          max_minutes=args.max_minutes, word_dropout=args.word_dropout,
-                         beam=args.beam, lr=args.lr, memory_size=MEMORY_SIZE)
+                         beam=args.beam, lr=args.lr, memory_size=MEMORY_SIZE,
+                         decay_epochs=args.decay_epochs, lr_end=args.lr_end)
     return run_training("ltl-train-general", args.out, lambda: train_general(
         args.data, args.patterns, args.out, config,
         exclude=[c for c in args.exclude.split(",") if c], targets=args.targets,
