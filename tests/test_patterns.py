@@ -6,6 +6,7 @@ from __future__ import annotations
 import itertools
 import os
 import random
+import shutil
 import subprocess
 import sys
 
@@ -211,6 +212,71 @@ def test_pattern_files_round_trip(pattern_examples, tmp_path) -> None:
     read_maps, read_examples = ann.read_patterns(tmp_path)
     assert read_examples == examples
     assert {m.name: m.variants for m in read_maps.values()} == {m.name: m.variants for m in maps}
+
+
+@pytest.fixture(scope="module")
+def two_folders(tmp_path_factory):
+    """Two patterns folders as `--patterns` writes them, each seed with its own random-0, -1."""
+    root = tmp_path_factory.mktemp("mix")
+    for name, seed in (("old", "1"), ("new", "2")):
+        ann.main(["--patterns", "12", "--seed", seed, "--random-maps", "2",
+                  "--out", str(root / name)])
+    return root / "old", root / "new"
+
+
+def test_a_mix_keeps_each_example_on_its_own_renamed_map_in_a_seeded_order(
+        two_folders, tmp_path) -> None:
+    old, new = two_folders
+    (old_maps, old_examples), (new_maps, new_examples) = map(ann.read_patterns, two_folders)
+    assert old_maps["random-0"] != new_maps["random-0"]  # why the mix renames them
+    for out in (tmp_path / "one", tmp_path / "two"):
+        assert ann.main(["--mix", f"{old}:8", f"{new}:5", "--out", str(out)]) == 0
+    for name in (ann.MAPS_FILE, ann.PATTERNS_FILE):
+        assert (tmp_path / "one" / name).read_bytes() == (tmp_path / "two" / name).read_bytes()
+    maps, mixed = ann.read_patterns(tmp_path / "one")
+    shared = set(ann.SHARED_MAPS) & set(old_maps)
+    assert "helsinki" in shared
+    assert set(maps) == shared | {f"{tag}-random-{i}" for tag in ("old", "new") for i in (0, 1)}
+    for name in shared:
+        assert maps[name].variants == old_maps[name].variants == new_maps[name].variants
+    for tag, source in (("old", old_maps), ("new", new_maps)):
+        assert maps[f"{tag}-random-1"].variants == source["random-1"].variants
+    expected = [ex.to_json() | {"map": ex.map_name if ex.map_name in shared
+                                else f"{tag}-{ex.map_name}"}
+                for tag, examples, n in (("old", old_examples, 8), ("new", new_examples, 5))
+                for ex in examples[:n]]
+    assert [ex.to_json() for ex in mixed] != expected  # shuffled, so the dev part holds both
+    random.Random(0).shuffle(expected)
+    assert [ex.to_json() for ex in mixed] == expected
+    for ex in mixed:
+        assert ltl.propositions(ltl.parse_postfix(ex.formula)) <= set(maps[ex.map_name].variants)
+    ann.main(["--mix", f"{old}:8", f"{new}:5", "--seed", "1", "--out", str(tmp_path / "s1")])
+    assert ann.read_patterns(tmp_path / "s1")[1] != mixed
+
+
+@pytest.mark.parametrize("spec", ["folder", "folder:", ":3", "folder:0", "folder:-2",
+                                  "folder:2.5", "folder:x"])
+def test_a_mix_spec_is_a_folder_and_a_positive_count(spec, capsys) -> None:
+    with pytest.raises(SystemExit):
+        ann.main(["--mix", spec, "--out", "unused"])
+    assert f"{spec!r}" in capsys.readouterr().err
+
+
+def test_a_mix_refuses_what_it_cannot_take_whole(two_folders, tmp_path, capsys) -> None:
+    old, new = two_folders
+    twin = shutil.copytree(old, tmp_path / "elsewhere" / "old")
+    maps, examples = ann.read_patterns(new)
+    maps["helsinki"] = ann.LandmarkMap("helsinki", {"at_x": ("X", )})
+    ann.write_patterns(list(maps.values()), examples, tmp_path / "renamed")
+    for args, says in (([f"{old}:13"], "holds 12 examples, not 13"),
+                       ([f"{old}:3", f"{tmp_path / 'renamed'}:3"], "helsinki's landmarks"),
+                       ([f"{tmp_path / 'none'}:3"], "cannot read pattern examples"),
+                       ([f"{old}:3", f"{twin}:3"], "two folders named 'old'"),
+                       ([f"{old}:3", "--patterns", "4"], "give one")):
+        with pytest.raises(SystemExit):
+            ann.main(["--mix", *args, "--out", str(tmp_path / "out")])
+        assert says in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
 
 
 _WRITE_EXAMPLES = """

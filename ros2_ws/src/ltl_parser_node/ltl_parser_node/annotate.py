@@ -23,7 +23,7 @@ import math
 import random
 import re
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Sequence
 
@@ -444,6 +444,66 @@ def read_patterns(directory: Path) -> tuple[dict[str, LandmarkMap], list[Pattern
     return maps, examples
 
 
+# Real places: every patterns folder holds them under these names with the same spoken names.
+SHARED_MAPS = ("helsinki", "prc")
+
+
+@dataclass(frozen=True)
+class MixPart:
+    """One `--mix DIR:N`: the first N examples of the patterns folder DIR."""
+
+    folder: Path
+    count: int
+
+
+def mix_part(spec: str) -> MixPart:
+    """DIR:N as `--mix` takes it (the last colon splits, so DIR may hold one); N a positive
+    integer."""
+    folder, colon, count = spec.rpartition(":")
+    if not colon or not folder:
+        raise argparse.ArgumentTypeError(f"{spec!r} is not DIR:N")
+    if not count.isdecimal() or int(count) < 1:
+        raise argparse.ArgumentTypeError(f"{spec!r}: N must be a positive integer")
+    return MixPart(Path(folder), int(count))
+
+
+def renamed_apart(tag: str, maps: dict[str, LandmarkMap], examples: Sequence[PatternExample]
+                  ) -> tuple[list[LandmarkMap], list[PatternExample]]:
+    """The maps and examples with each made-up map's name prefixed by TAG ("TAG-random-3").
+    Every `--patterns` run draws its own made-up maps under the same names (random-0..), so two
+    folders' random-3 are different places; renamed, each example stays on the map it was
+    written for. The shared real places (SHARED_MAPS) keep their names."""
+    rename = {name: name if name in SHARED_MAPS else f"{tag}-{name}" for name in maps}
+    return ([LandmarkMap(rename[name], m.variants) for name, m in maps.items()],
+            [replace(e, map_name=rename[e.map_name]) for e in examples])
+
+
+def mix_patterns(parts: Sequence[MixPart], seed: int = 0
+                 ) -> tuple[list[LandmarkMap], list[PatternExample]]:
+    """The first N examples of each folder, its made-up maps renamed apart by the folder's name,
+    shuffled with SEED so that the trainer's dev part (the first examples) holds every folder;
+    replaying old data beside new keeps a fine-tune from forgetting it. A folder holding fewer
+    than N, two folders of one name, or a real place named differently raise ValueError."""
+    merged: dict[str, LandmarkMap] = {}
+    mixed: list[PatternExample] = []
+    tags: set[str] = set()
+    for part in parts:
+        tag = part.folder.resolve().name
+        if tag in tags:
+            raise ValueError(f"two folders named {tag!r}: their made-up maps would collide")
+        tags.add(tag)
+        maps, examples = read_patterns(part.folder)
+        if len(examples) < part.count:
+            raise ValueError(f"{part.folder} holds {len(examples)} examples, not {part.count}")
+        renamed_maps, renamed = renamed_apart(tag, maps, examples[:part.count])
+        for m in renamed_maps:
+            if merged.setdefault(m.name, m) != m:
+                raise ValueError(f"{part.folder} names {m.name}'s landmarks differently")
+        mixed += renamed
+    random.Random(seed).shuffle(mixed)
+    return list(merged.values()), mixed
+
+
 _ADJECTIVES = ("old", "new", "north", "south", "east", "west", "red", "blue", "green", "grand",
                "central", "main", "little", "upper", "lower", "royal", "white", "black",
                "golden", "silver", "river", "hill", "lake", "harbor", "oak", "maple", "pine")
@@ -684,7 +744,7 @@ def pattern_maps(random_maps: int = 40, seed: int = 0) -> list[LandmarkMap]:
     without one of them (leave-one-city-out) has never seen its names anywhere."""
     from osm_map_server.environment import MapError, load_environment
     maps: list[LandmarkMap] = []
-    for name in ("helsinki", "prc"):
+    for name in SHARED_MAPS:
         try:
             maps.append(LandmarkMap.from_environment(load_environment(name)))
         except MapError:
@@ -694,11 +754,13 @@ def pattern_maps(random_maps: int = 40, seed: int = 0) -> list[LandmarkMap]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """ltl-annotate --env helsinki --n N --seed S --templates A|B --out DIR"""
+    """ltl-annotate --env helsinki --n N --seed S --templates A|B --out DIR, or --patterns N,
+    or --mix DIR:N [DIR:N ...]"""
     parser = argparse.ArgumentParser(prog="ltl-annotate", description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="helsinki", help="environment (registry name or file)")
     parser.add_argument("--n", type=int, default=300, help="trajectories to simulate")
-    parser.add_argument("--seed", type=int, default=0, help="seed of simulation and phrasing")
+    parser.add_argument("--seed", type=int, default=0,
+                        help="seed of simulation and phrasing (with --mix: of the shuffle)")
     parser.add_argument("--templates", choices=sorted(TEMPLATES), default="A",
                         help="template set: A for training, B held out")
     parser.add_argument("--per-trajectory", type=int, default=UTTERANCES_PER_TRAJECTORY,
@@ -722,7 +784,22 @@ def main(argv: Sequence[str] | None = None) -> int:
                              "dropped")
     parser.add_argument("--pair-families", default="", metavar="FAMILIES",
                         help="with --pairs: comma-separated families (repeat one to weight it)")
+    parser.add_argument("--mix", type=mix_part, nargs="+", metavar="DIR:N",
+                        help="instead: the first N pattern instructions of each patterns folder "
+                             "DIR, each folder's made-up maps renamed apart (DIR's name as "
+                             "prefix), shuffled, to OUT (to replay old data beside new)")
     args = parser.parse_args(argv)
+    if args.mix is not None:
+        if args.patterns is not None:
+            parser.error("--mix and --patterns each make OUT's patterns; give one")
+        try:
+            maps, examples = mix_patterns(args.mix, args.seed)
+        except ValueError as exc:
+            parser.error(str(exc))
+        write_patterns(maps, examples, args.out)
+        print(f"ltl-annotate: {len(examples)} pattern instructions over {len(maps)} maps from "
+              f"{len(args.mix)} folders -> {args.out / PATTERNS_FILE}")
+        return 0
     if args.patterns is not None:
         if args.patterns < 1 or args.pairs < 0:
             parser.error("--patterns must be at least 1 and --pairs not negative")
