@@ -771,3 +771,35 @@ def test_annotated_orders_of_three_or_more_are_told_from_their_misreadings() -> 
         wrong = misreading[e.family](order)
         assert any(P.holds(wrong, t) for t in e.negative), e.utterance
     assert checked >= 10, checked
+
+
+def _saying_once(family: str) -> int:
+    """How many of 3,000 renderings of the family over two landmarks say the word "once"."""
+    names = ["Alpha Hall", "Beta Park"]
+    intent = grammar.PatternIntent(family, tuple(names))
+    return sum(" once " in f" {grammar.render(intent, names, random.Random(i))} "
+               for i in range(3000))
+
+
+def test_once_is_said_of_a_sequence_as_often_as_of_an_until() -> None:
+    # "once you get to Alpha, go to Beta" is a sequence; when "once" was said mostly of the
+    # untils ("only once you have visited Beta may you go to Alpha", "Beta only once Alpha is
+    # done"), the from-scratch runs read "once at Alpha, go to Beta" as !alpha U beta
+    untils = _saying_once("ordered_visit") + _saying_once("past_avoidance")
+    assert _saying_once("sequenced_visit") >= untils, untils
+
+
+def _one_goal_one_avoided(f: ltl.Formula) -> bool:
+    """Whether f is F x & G !y: one goal, one place kept away from."""
+    return (f[0] == "&" and f[1][0] == "F" and isinstance(f[1][1], str) and f[2][0] == "G"
+            and f[2][1][0] == "!" and isinstance(f[2][1][1], str))
+
+
+def test_one_flight_in_ten_is_one_goal_kept_away_from_one_place() -> None:
+    # "go to X without flying over Y": each way of saying it with no connective reads
+    # "<X> avoid <Y>", and with routes of one to four stops drawn alike, one flight in twenty
+    # was one goal and one avoided place: the from-scratch runs read it as !y U x
+    maps = [ann.random_map(random.Random(i), i) for i in range(3)]
+    annotator = ann.PatternAnnotator(maps, seed=4)
+    flights = [annotator._flight(annotator.rng.choice(maps))[1] for _ in range(1000)]
+    assert sum(map(_one_goal_one_avoided, flights)) >= 85

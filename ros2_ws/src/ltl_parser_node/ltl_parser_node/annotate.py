@@ -554,6 +554,13 @@ CONSTRAINED_FAMILIES = tuple(f for f in LANG2LTL_FAMILIES if f != "global_avoida
 AVOID_UNTIL_FAMILIES = ("visit", "sequenced_visit", "ordered_visit", "strictly_ordered_visit",
                         "end_at")
 """The families that also get "keep away from X until you reach A" (A one of the task's)."""
+FLIGHT_STOPS = (1, 1, 1, 2, 3, 4)
+"""How many stops a flight's route has, drawn from these. One stop is half of them: "go to X,
+never over Y" is what people ask most, and with a uniform 1-4 a 4,000-instruction file held
+five two-landmark instructions worded "go to <X> avoid <Y>" once "without flying over",
+", avoiding" and ". never fly over" all read "avoid" (`text.canonical_avoid`), against three
+past avoidances worded "until <X> avoid <Y>" (`!y U x`): session 14's from-scratch run read
+"go to X without flying over Y" as `!y U x` (session 15)."""
 _LIST_SIZES = {"visit": (1, 5), "patrolling": (1, 5), "global_avoidance": (1, 5),
                "sequenced_visit": (2, 5), "ordered_visit": (2, 5),
                "strictly_ordered_visit": (2, 5), "choice": (2, 4)}
@@ -701,7 +708,7 @@ class PatternAnnotator:
         """From a start (sometimes) along a route (sometimes ending with a landing), keeping
         away from one or two landmarks (sometimes); and the start and route in order."""
         rng = self.rng
-        n_route, n_avoid = rng.randint(1, 4), (0, 1, 1, 2)[rng.randrange(4)]
+        n_route, n_avoid = rng.choice(FLIGHT_STOPS), (0, 1, 1, 2)[rng.randrange(4)]
         has_start = rng.random() < 0.4
         props = self._pick(lmap, n_route + n_avoid + has_start)
         start = props.pop() if has_start else None

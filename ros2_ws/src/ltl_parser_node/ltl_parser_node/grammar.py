@@ -102,6 +102,19 @@ TEMPLATES: dict[str, tuple[str, ...]] = {
         "{v} {b} later, having been to {a}",
         "once you are at {a}, carry on to {b}", "after your stop at {a}, {v} {b}",
         "before you reach {b}, make a stop at {a}",
+        # "once" said of a sequence as often as of an avoid-until or an order ("only once you
+        # have visited B may you go to A"): with two such phrasings of 43, "once" was said of
+        # an until four times as often, and the from-scratch runs read "once you are at A,
+        # get to B" as `!a U b` (session 15)
+        "once you get to {a}, {v} {b}", "as soon as you have reached {a}, {v} {b}",
+        "once {a} is behind you, {v} {b}", "{v} {b} once you have stopped at {a}",
+        "once you have made it to {a}, {v} {b} next", "when you reach {a}, {v} {b}",
+        "{v} {a}, and once you have been there, go on to {b}",
+        "the moment you have been to {a}, {v} {b}", "once you have passed {a}, {v} {b}",
+        "once you're done with {a}, {v} {b}", "{v} {b} once you have visited {a}",
+        "once {a} is done, {v} {b}", "{v} {a}; once that is done, {v} {b}",
+        "once you have checked in at {a}, {v} {b}", "{v} {b}, once you have been by {a}",
+        "once you've seen {a}, {v} {b}",
     ),
     "ordered_visit": (
         "{v} {S}, and do not visit any of them before the one listed before it",
@@ -591,6 +604,7 @@ SEQUENCE_STYLES: tuple[Callable[[Sequence[str], random.Random], str], ...] = (
     lambda xs, r: ", ".join(xs[:-1]) + " and lastly " + xs[-1] if len(xs) > 1 else xs[0],
     lambda xs, r: " then ".join(xs),
     lambda xs, r: ", ".join(xs) + ", in that order" if len(xs) > 1 else xs[0],
+    lambda xs, r: ", and once there, ".join(xs),
 )
 
 
