@@ -50,6 +50,7 @@ from ltl_parser_node.data import DEV_FRACTION, DEV_SEED, CityData, Example, load
 from ltl_parser_node.evaluate import evaluate
 from ltl_parser_node.metrics import edit_distance
 from ltl_parser_node.model import EncodedInput, ModelConfig, SemanticParser, Vocabulary
+from ltl_parser_node.parallel import SOLO, Group, WorkerError, stratified_order
 from osm_map_server.environment import Environment, load_environment
 
 SIGNALS = ("trace", "alt", "prefix", "planner", "mention", "cover", "canonical", "proposals")
@@ -58,6 +59,7 @@ DEFAULT_SIGNALS = ("trace", "prefix", "planner", "mention", "cover", "canonical"
 every plain ordered-visit formula, and instructions rarely say what to avoid (see the report)."""
 MAX_PERMUTED = 4
 CHECKPOINT_FILE, METRICS_FILE = "checkpoint.pt", "metrics.json"
+EPOCHS_DIR = "epochs"
 PLAN_EXPANSIONS = 20_000
 
 
@@ -80,6 +82,7 @@ class TrainConfig:
     rename: float = 0.0  # SAIL: share of examples read renamed each time (`sail.Renaming`)
     decay_epochs: int = 0  # the last epochs over which lr falls to lr_end (`epoch_lr`); 0: none
     lr_end: float = 1e-4
+    keep_epochs: bool = False  # also write each epoch's model to OUT/epochs/e<N>, to select later
 
 
 def epoch_lr(config: TrainConfig, epoch: int) -> float:
@@ -223,9 +226,12 @@ def seed_everything(seed: int) -> None:
 
 class Trainer:
     """The training loop for one city; state is checkpointed after every epoch. The time
-    budget (max_minutes) is read on ``clock``: wall-clock time here."""
+    budget (max_minutes) is read on ``clock``: wall-clock time here. Run by one of a `Group`
+    of workers (`join`), it trains on its own examples and agrees with the others at each
+    step (`parallel`); alone (`SOLO`) every such call is a no-op."""
 
     clock = staticmethod(time.monotonic)
+    group: Group = SOLO
 
     def __init__(self, task: CityTask, train: list[Example], dev: list[Example],
                  config: TrainConfig, model_config: ModelConfig | None = None):
@@ -247,6 +253,15 @@ class Trainer:
         self.history: list[dict] = []
         self.best: dict | None = None
         self.best_state: dict | None = None
+
+    def join(self, group: Group) -> None:
+        """Train as one of ``group``'s workers: the lead's weights, and an exploration and
+        dropout stream of this worker's own (the lead keeps the one a single process has)."""
+        self.group = group
+        if group.rank:
+            self.rng = np.random.default_rng([self.config.seed, group.rank])
+            torch.manual_seed(self.config.seed + 7919 * group.rank)
+        group.broadcast_(self.parser.network.parameters())
 
     # ------------------------------------------------------------------ one update
 
@@ -333,64 +348,93 @@ class Trainer:
         """What model selection maximises: dev goal accuracy, then the dev reward."""
         return dev["goal_accuracy"], dev.get("reward", 0.0)
 
+    def epoch_order(self) -> list[int]:
+        """This epoch's order of the training examples, the same in every worker: drawn from
+        the seed and the epoch alone, batch by batch one example of each residue class mod the
+        batch size (`stratified_order`), so that workers get equal shares of each batch."""
+        rng = np.random.default_rng([self.config.seed, self.epoch])
+        return stratified_order(len(self.train), self.config.batch_size, rng)
+
     def run_epoch(self, deadline: float) -> dict:
-        order = self.rng.permutation(len(self.train))
+        order, size = self.epoch_order(), self.config.batch_size
+        if size % self.group.size:
+            raise ValueError(f"the batch size {size} must be a multiple of the workers "
+                             f"({self.group.size})")
+        params = list(self.parser.network.parameters())
         total_loss, rewarded_top, rewarded_any, n = 0.0, 0, 0, 0
-        bar = tqdm(range(0, len(order), self.config.batch_size), desc=f"epoch {self.epoch + 1}",
-                   file=sys.stderr, leave=False, mininterval=2.0)
+        bar = tqdm(range(0, len(order), size), desc=f"epoch {self.epoch + 1}", file=sys.stderr,
+                   leave=False, mininterval=2.0, disable=not self.group.lead)
         for start in bar:
             losses = []
-            for index in order[start:start + self.config.batch_size]:
-                loss, top, any_ = self.example_loss(int(index))
+            for index in (i for i in order[start:start + size] if self.group.owns(i)):
+                loss, top, any_ = self.example_loss(index)
                 rewarded_top += top
                 rewarded_any += any_
                 n += 1
                 if loss is not None:
                     losses.append(loss)
-            if losses:
-                self.optimizer.zero_grad()
-                batch_loss = torch.stack(losses).sum() / self.config.batch_size
+            self.optimizer.zero_grad()
+            batch_loss = torch.stack(losses).sum() / size if losses else None
+            if batch_loss is not None:  # divided by the whole batch: the workers' grads sum
                 batch_loss.backward()
+            with_loss, loss_sum, late = self.group.sum_grads_(params, [
+                len(losses), float(batch_loss.detach()) if batch_loss is not None else 0.0,
+                self.clock() > deadline])
+            if with_loss:  # no example of the batch found a rewarded formula: no step
                 self.optimizer.step()
-                total_loss += float(batch_loss.detach())
-            bar.set_postfix(loss=f"{total_loss / max(1, start // self.config.batch_size + 1):.3f}",
-                            reward=f"{rewarded_top / n:.2f}",
+                total_loss += loss_sum
+            bar.set_postfix(loss=f"{total_loss / max(1, start // size + 1):.3f}",
+                            reward=f"{rewarded_top / max(1, n):.2f}",
                             dev=f"{self.best['goal_accuracy']:.3f}" if self.best else "-")
-            if self.clock() > deadline:
+            if late:
                 break
-        return {"loss": total_loss / max(1, math.ceil(n / self.config.batch_size)),
+        rewarded_top, rewarded_any, n = self.group.sum([rewarded_top, rewarded_any, n])
+        return {"loss": total_loss / max(1, math.ceil(n / size)),
                 "reward_rate": rewarded_top / max(1, n), "found_rate": rewarded_any / max(1, n),
-                "examples": n}
+                "examples": int(n)}
 
     # ------------------------------------------------------------------ loop, files
 
     def fit(self, out: Path, started: float) -> dict:
         deadline = started + 60.0 * self.config.max_minutes
-        while self.epoch < self.config.epochs and self.clock() < deadline:
+        while self.epoch < self.config.epochs and not self.group.any(self.clock() >= deadline):
             lr = epoch_lr(self.config, self.epoch + 1)
             for group in self.optimizer.param_groups:
                 group["lr"] = lr
+            wall = time.monotonic()
             stats = {**self.run_epoch(deadline), "lr": lr}
             self.epoch += 1
+            trained = time.monotonic()
             dev = self.dev_scores()
             stats.update(epoch=self.epoch, minutes=(self.clock() - started) / 60.0,
+                         train_wall_seconds=round(trained - wall, 1),
+                         dev_wall_seconds=round(time.monotonic() - trained, 1),
                          **{f"dev_{k}": v for k, v in dev.items() if isinstance(v, float)})
             self.history.append(stats)
             if self.best is None or self.selection_key(dev) > self.selection_key(self.best):
                 self.best = {**dev, "epoch": self.epoch}
                 self.best_state = {k: v.clone() for k, v in self.parser.network.state_dict().items()}
-            tqdm.write(f"epoch {self.epoch}: loss {stats['loss']:.3f} reward rate "
-                       f"{stats['reward_rate']:.3f} found {stats['found_rate']:.3f} dev goal "
-                       f"{dev['goal_accuracy']:.3f} edit {dev['edit_distance']:.2f} "
-                       f"({stats['minutes']:.1f} min)", file=sys.stderr)
+            if self.config.keep_epochs and self.group.lead:
+                self.parser.save(out / EPOCHS_DIR / f"e{self.epoch}")
+            if self.group.lead:
+                tqdm.write(f"epoch {self.epoch}: loss {stats['loss']:.3f} reward rate "
+                           f"{stats['reward_rate']:.3f} found {stats['found_rate']:.3f} dev "
+                           f"goal {dev['goal_accuracy']:.3f} edit {dev['edit_distance']:.2f} "
+                           f"({stats['minutes']:.1f} min)", file=sys.stderr)
             self.save_checkpoint(out)
         return self.best or {}
 
     def save_checkpoint(self, out: Path) -> None:
+        """Written by the lead, with every worker's memory and random streams (gathered)."""
+        memory = {str(k): v for part in self.group.gather(self.memory) for k, v in part.items()}
+        rngs = self.group.gather(self.rng.bit_generator.state)
+        torch_rngs = self.group.gather(torch.get_rng_state())
+        if not self.group.lead:
+            return
         state = {"network": self.parser.network.state_dict(),
                  "optimizer": self.optimizer.state_dict(), "epoch": self.epoch,
-                 "rng": self.rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
-                 "memory": {str(k): v for k, v in self.memory.items()},
+                 "rng": rngs[0], "torch_rng": torch_rngs[0],
+                 "worker_rngs": rngs, "worker_torch_rngs": torch_rngs, "memory": memory,
                  "history": self.history, "best": self.best, "best_state": self.best_state,
                  "vocab_words": self.parser.vocab.words}
         out.mkdir(parents=True, exist_ok=True)
@@ -404,9 +448,15 @@ class Trainer:
         self.parser.network.load_state_dict(state["network"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.epoch = int(state["epoch"])
-        self.rng.bit_generator.state = state["rng"]
-        torch.set_rng_state(state["torch_rng"])
-        self.memory = {int(k): dict(v) for k, v in state["memory"].items()}
+        rank, rngs = self.group.rank, state.get("worker_rngs", [state["rng"]])
+        if len(rngs) == self.group.size:  # else (other worker count) a fresh stream but lead's
+            self.rng.bit_generator.state = rngs[rank]
+            torch.set_rng_state(state.get("worker_torch_rngs", [state["torch_rng"]])[rank])
+        elif self.group.lead:
+            self.rng.bit_generator.state = state["rng"]
+            torch.set_rng_state(state["torch_rng"])
+        self.memory = {int(k): dict(v) for k, v in state["memory"].items()
+                       if self.group.owns(int(k))}
         self.history = list(state["history"])
         self.best, self.best_state = state["best"], state["best_state"]
 
@@ -449,7 +499,7 @@ def run_training(program: str, out: Path, train: Callable[[], dict]) -> int:
     else the output folder and the kept epoch's dev scores as one JSON line."""
     try:
         best = train()
-    except (ValueError, OSError) as exc:
+    except (ValueError, OSError, WorkerError) as exc:
         print(f"{program}: {exc}", file=sys.stderr)
         return 2
     print(json.dumps({"out": str(out), "dev": best}))

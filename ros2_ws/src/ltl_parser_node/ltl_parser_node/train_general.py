@@ -1,7 +1,8 @@
 """ltl-train-general: one parser for every map, trained weakly on pooled cities and patterns.
 
     ltl-train-general --data ../shared/data/rss2020-osm --patterns runs/patterns \\
-        --out models/general [--exclude CITY] [--targets trajectory|formula] [--init DIR]
+        --out models/general [--exclude CITY] [--targets trajectory|formula] [--init DIR] \\
+        [--workers N]
 
 The general parser's outputs are operators and landmark slots (the k-th distinct landmark the
 instruction names), so nothing in it belongs to one map: at decode time the slots are grounded
@@ -22,6 +23,10 @@ family over the named landmarks (`patterns.proposals`); they too must earn their
 README reports: trajectories only vs formula-targeted). ``--init DIR`` starts from a trained
 general parser (its vocabulary and weights): a map's own model built on the general one, e.g.
 models/helsinki fine-tuned on the annotator's Helsinki trajectories and the patterns.
+
+``--workers N`` trains on N processes of one thread each (`parallel`: each owns a share of the
+instructions, the gradients are summed before every step), N times the examples per second up
+to the cost of agreeing; the budget is CPU time per worker.
 
 Model selection: the mean of the cities' dev goal accuracy (by planning) and the share of dev
 pattern instructions whose top parse is consistent with all their trajectories; no label.
@@ -44,6 +49,7 @@ from ltl_parser_node.data import DEV_FRACTION, DEV_SEED, Example, load_city_dir,
     split_by_trajectory
 from ltl_parser_node.evaluate import city_dirs, evaluate
 from ltl_parser_node.model import GENERAL_CONFIG, ModelConfig, SemanticParser, Vocabulary
+from ltl_parser_node.parallel import SOLO, Group, launch
 from ltl_parser_node.patterns import holds, proposals as pattern_proposals
 from ltl_parser_node.text import LandmarkMatcher, encode_text
 from ltl_parser_node.train import CHECKPOINT_FILE, DEFAULT_SIGNALS, METRICS_FILE, CityTask, \
@@ -178,12 +184,15 @@ class GeneralTrainer(Trainer):
         return {row.example.formula: 1.0} if wanted <= groundable else {}
 
     def dev_scores(self) -> dict:
-        return self.dev_set.scores(self.parser, self.config.beam)
+        return self.dev_set.scores(self.parser, self.config.beam, self.group)
 
     def selection_key(self, dev: dict) -> tuple:
         return dev["score"], dev["goal_accuracy"]
 
-    def save_model(self, out: Path, seconds: float, wall_seconds: float = 0.0) -> None:
+    def save_model(self, out: Path, seconds: float, wall_seconds: float = 0.0,
+                   worker_seconds: Sequence[float] = ()) -> None:
+        """The kept weights and metrics.json; ``seconds``: CPU time of all workers together,
+        ``worker_seconds`` each one's."""
         if self.best_state is not None:
             self.parser.network.load_state_dict(self.best_state)
         self.parser.save(out)
@@ -194,6 +203,7 @@ class GeneralTrainer(Trainer):
                    "dev_examples": self.dev_set.size,
                    "dev": self.best, "train_cpu_seconds": round(seconds, 1),
                    "train_wall_seconds": round(wall_seconds, 1),
+                   "worker_cpu_seconds": [round(s, 1) for s in worker_seconds or [seconds]],
                    "train_config": asdict(self.config), "history": self.history}
         (out / METRICS_FILE).write_text(json.dumps(metrics, indent=1) + "\n")
 
@@ -238,17 +248,21 @@ class DevSet:
     def size(self) -> int:
         return sum(map(len, self.city_dev)) + len(self.patterns)
 
-    def scores(self, parser: SemanticParser, beam: int) -> dict:
+    def scores(self, parser: SemanticParser, beam: int, group: Group = SOLO) -> dict:
         """Cities: dev goal accuracy, a row counting only if its top reading is also a run of
         the row's flight (`ltl.is_run`: a flight that ends is no run of a recurrence, though
         the plan of a patrol of the goal ends there), and edit distance (averaged over cities;
         "planned_goal_accuracy" is the plain one, Table IV's); patterns: the share of dev
         instructions whose top parse fits all their trajectories; "score" their mean (the
-        cities' alone without patterns)."""
-        per_city = {}
-        for task, dev in zip(self.cities, self.city_dev):
-            if dev:
-                per_city[task.data.city] = _city_scores(parser, task, dev)
+        cities' alone without patterns). With workers, each scores its share (`_shares`) and
+        the parts are gathered: one worker took 27 s for the dev pass after 106 s of training
+        (4,688 instructions, early in epoch 1), and the lead alone would idle the others."""
+        mine = self._shares(group.size)[group.rank]
+        part = ({self.cities[i].data.city: _city_scores(parser, self.cities[i], self.city_dev[i])
+                 for i in mine}, self._patterns_fitting(parser, beam, group))
+        parts = group.gather(part)
+        found = {city: r for cities, _ in parts for city, r in cities.items()}
+        per_city = {t.data.city: found[t.data.city] for t in self.cities if t.data.city in found}
         scored = list(per_city.values())
 
         def mean(key: str) -> float:
@@ -260,21 +274,37 @@ class DevSet:
                   "cities": {c: round(r["goal_accuracy"], 4) for c, r in per_city.items()},
                   "score": goal}
         if self.patterns:
-            patterns = self._patterns_consistent(parser, beam)
+            patterns = sum(fits for _, fits in parts) / len(self.patterns)
             result.update(patterns_consistent=patterns, score=(goal + patterns) / 2)
         return result
 
-    def _patterns_consistent(self, parser: SemanticParser, beam: int) -> float:
-        fits = 0
+    def _shares(self, workers: int) -> list[list[int]]:
+        """The cities (indices, those with dev rows) each worker scores: the largest first to
+        the least loaded, so the shares take about as long."""
+        shares: list[list[int]] = [[] for _ in range(workers)]
+        load = [0] * workers
+        for i in sorted((i for i, dev in enumerate(self.city_dev) if dev),
+                        key=lambda i: -len(self.city_dev[i])):
+            w = load.index(min(load))
+            shares[w].append(i)
+            load[w] += len(self.city_dev[i])
+        return shares
+
+    def _patterns_fitting(self, parser: SemanticParser, beam: int, group: Group) -> int:
+        """How many of this worker's dev pattern instructions (every size-th) the top parse
+        fits."""
+        mine, fits = self.patterns[group.rank::group.size], 0
+        if not mine:
+            return 0
         parser.network.eval()
         with torch.no_grad():
-            for ex in self.patterns:
+            for ex in mine:
                 bound = parser.with_landmarks(self.tables[ex.map_name])
                 inp = bound.encode_input(ex.utterance)
                 found = bound.beam_search(inp, beam)
                 fits += bool(found) and pattern_reward(ex, found[0].postfix,
                                                        set(inp.text.mentioned)) == 1.0
-        return fits / len(self.patterns)
+        return fits
 
 
 def _city_scores(parser, task: CityTask, dev: Sequence[Example]) -> dict:
@@ -300,10 +330,19 @@ def train_general(data_dir: Path, patterns_dir: Path | None, out: Path, config: 
                   exclude: Sequence[str] = (), targets: str = "trajectory",
                   max_patterns: int | None = None, resume: bool = False,
                   model_config: ModelConfig = GENERAL_CONFIG,
-                  init: Path | None = None) -> dict:
+                  init: Path | None = None, workers: int = 1) -> dict:
     """Train the general parser on the cities of data_dir (less ``exclude``) and the pattern
-    examples of patterns_dir, from scratch or from the general parser in ``init``; select on
-    their dev parts; write it to ``out``."""
+    examples of patterns_dir, from scratch or from the general parser in ``init``, on
+    ``workers`` processes; select on their dev parts; write it to ``out``."""
+    return launch(workers, _train_general, data_dir, patterns_dir, out, config, exclude,
+                  targets, max_patterns, resume, model_config, init)
+
+
+def _train_general(group: Group, data_dir: Path, patterns_dir: Path | None, out: Path,
+                   config: TrainConfig, exclude: Sequence[str], targets: str,
+                   max_patterns: int | None, resume: bool, model_config: ModelConfig,
+                   init: Path | None) -> dict:
+    """`train_general` as one worker of ``group``."""
     torch.set_num_threads(1)
     started, wall = time.process_time(), time.monotonic()
     cities, city_rows, city_dev = load_cities(data_dir, exclude)
@@ -312,11 +351,14 @@ def train_general(data_dir: Path, patterns_dir: Path | None, out: Path, config: 
     trainer = GeneralTrainer(cities, city_rows, city_dev, maps, pattern_rows, pattern_dev,
                              config, model_config, targets,
                              SemanticParser.load(init) if init is not None else None)
+    trainer.join(group)
     if resume and (out / CHECKPOINT_FILE).is_file():
         trainer.load_checkpoint(out)
         started -= 60.0 * trainer.history[-1]["minutes"] if trainer.history else 0.0
     best = trainer.fit(out, started)
-    trainer.save_model(out, time.process_time() - started, time.monotonic() - wall)
+    cpu = group.gather(time.process_time() - started)
+    if group.lead:
+        trainer.save_model(out, sum(cpu), time.monotonic() - wall, cpu)
     return best
 
 
@@ -346,6 +388,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--lr-end", type=float, default=TrainConfig.lr_end,
                     help="the last epoch's lr under --decay-epochs")
     ap.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
+    ap.add_argument("--workers", type=int, default=1,
+                    help="training processes of one thread each (default 1); the batch size "
+                         f"({TrainConfig.batch_size}) must be a multiple; --max-minutes is CPU "
+                         "time per worker")
+    ap.add_argument("--keep-epochs", action="store_true",
+                    help="also write each epoch's model to OUT/epochs/e<N>, to select later")
     ap.add_argument("--init", type=Path,
                     help="start from this trained general parser (vocabulary and weights)")
     ap.add_argument("--alt", action="store_true",
@@ -353,15 +401,19 @@ def main(argv: Sequence[str] | None = None) -> int:
                          "ltl-annotate data, whose alternative breaks the intent by construction "
                          "(it crosses the avoided landmark), not for the paper's cities")
     args = ap.parse_args(argv)
+    if args.workers < 1 or TrainConfig.batch_size % args.workers:
+        ap.error(f"--workers takes a divisor of the batch size {TrainConfig.batch_size}")
     signals = DEFAULT_SIGNALS + ("alt",) if args.alt else DEFAULT_SIGNALS
     config = TrainConfig(epochs=args.epochs, seed=args.seed, signals=signals,
                          max_minutes=args.max_minutes, word_dropout=args.word_dropout,
                          beam=args.beam, lr=args.lr, memory_size=MEMORY_SIZE,
-                         decay_epochs=args.decay_epochs, lr_end=args.lr_end)
+                         decay_epochs=args.decay_epochs, lr_end=args.lr_end,
+                         keep_epochs=args.keep_epochs)
     return run_training("ltl-train-general", args.out, lambda: train_general(
         args.data, args.patterns, args.out, config,
         exclude=[c for c in args.exclude.split(",") if c], targets=args.targets,
-        max_patterns=args.max_patterns, resume=args.resume, init=args.init))
+        max_patterns=args.max_patterns, resume=args.resume, init=args.init,
+        workers=args.workers))
 
 
 if __name__ == "__main__":
