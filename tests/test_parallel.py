@@ -76,6 +76,9 @@ def test_the_checkpoint_gathers_every_workers_memory_and_the_metrics_each_cpu_ti
     assert len(metrics["worker_cpu_seconds"]) == 2
     assert metrics["train_cpu_seconds"] == pytest.approx(sum(metrics["worker_cpu_seconds"]),
                                                          abs=0.2)
+    epoch = metrics["history"][0]  # per city: what ltl-eval --all --split dev would print
+    assert set(epoch["dev_cities_planned"]) == set(epoch["dev_cities_edit"]) == {"cambridge"}
+    assert epoch["dev_cities_planned"]["cambridge"] == epoch["dev_planned_goal_accuracy"]
     assert metrics["history"][0]["examples"] == json.loads(
         (runs[1] / "metrics.json").read_text())["history"][0]["examples"]
 

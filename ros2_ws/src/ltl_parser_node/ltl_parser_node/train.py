@@ -409,7 +409,8 @@ class Trainer:
             stats.update(epoch=self.epoch, minutes=(self.clock() - started) / 60.0,
                          train_wall_seconds=round(trained - wall, 1),
                          dev_wall_seconds=round(time.monotonic() - trained, 1),
-                         **{f"dev_{k}": v for k, v in dev.items() if isinstance(v, float)})
+                         **{f"dev_{k}": v for k, v in dev.items()
+                            if isinstance(v, (float, dict))})  # dicts: per city
             self.history.append(stats)
             if self.best is None or self.selection_key(dev) > self.selection_key(self.best):
                 self.best = {**dev, "epoch": self.epoch}

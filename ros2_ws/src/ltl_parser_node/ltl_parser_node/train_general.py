@@ -272,6 +272,8 @@ class DevSet:
         result = {"goal_accuracy": goal, "planned_goal_accuracy": mean("planned_goal_accuracy"),
                   "edit_distance": mean("edit_distance"),
                   "cities": {c: round(r["goal_accuracy"], 4) for c, r in per_city.items()},
+                  "cities_planned": {c: r["planned_goal_accuracy"] for c, r in per_city.items()},
+                  "cities_edit": {c: r["edit_distance"] for c, r in per_city.items()},
                   "score": goal}
         if self.patterns:
             patterns = sum(fits for _, fits in parts) / len(self.patterns)
