@@ -6,6 +6,7 @@ from __future__ import annotations
 import itertools
 import os
 import random
+import re
 import shutil
 import subprocess
 import sys
@@ -569,8 +570,8 @@ def test_faded_lassos_leave_each_landmark_after_the_rounds_or_never_visit_it() -
                              "Beta Park has to wait until you've been to Alpha Hall",
                              "Beta Park is to be visited only after Alpha Hall has been")),
     ("strictly_ordered_visit", 2, 0, ("before Beta Park, visit Alpha Hall a single time",)),
-    ("sequenced_visit", 2, 0, ("before heading to Beta Park, stop at Alpha Hall",
-                               "once you are at Alpha Hall, carry on to Beta Park")),
+    ("sequenced_visit", 2, 0, ("before setting off for Beta Park, stop at Alpha Hall",
+                               "once you have arrived at Alpha Hall, carry on to Beta Park")),
     ("choice", 2, 0, ("you can choose: Alpha Hall or Beta Park",
                       "either Alpha Hall or Beta Park is fine", "whichever of Alpha Hall and")),
     ("choice", 3, 0, ("you can choose: Alpha Hall, Beta Park",)),
@@ -803,3 +804,46 @@ def test_one_flight_in_ten_is_one_goal_kept_away_from_one_place() -> None:
     annotator = ann.PatternAnnotator(maps, seed=4)
     flights = [annotator._flight(annotator.rng.choice(maps))[1] for _ in range(1000)]
     assert sum(map(_one_goal_one_avoided, flights)) >= 85
+
+
+def _words(text: str) -> str:
+    """Lower-case words, each {slot} said as x, punctuation dropped."""
+    return " ".join(re.findall(r"[a-z0-9']+", re.sub(r"\{[^}]*\}", " x ", text.lower())))
+
+
+def _pattern_sayings() -> set[str]:
+    """What the pattern writer says, as `_words`: each phrasing with each visit verb and a list
+    slot said as one name, and the lists, sequences and chains that fill the list slots."""
+    xs = ["{a}", "{b}", "{c}"]
+    fillers = ([style(xs, random.Random(0)) for style in grammar.SEQUENCE_STYLES]
+               + [style(xs) for style in grammar.BACKWARD_STYLES]
+               + [style(list(zip(xs, xs[1:]))) for style in grammar.ONLY_AFTER_STYLES]
+               + [grammar.list_phrase(xs, joiner, random.Random(i))
+                  for joiner in ("and", "or") for i in range(9)]
+               + ["{a}" + then + "{b}" for then in ann._THENS]
+               + ["{b} before {a}", "{a} again before {b}", "{b} after {a}"])
+    tables = (grammar.TEMPLATES, grammar.REORDERED, grammar.BARE, grammar.AVOID_AFTER)
+    phrasings = [t for table in tables for ts in table.values() for t in ts] + [
+        *grammar.AVOID_BEFORE, *grammar.AVOID_UNTIL_AFTER, *ann._STARTS, *ann._LANDINGS]
+    return set(map(_words, fillers)) | {_words(t.replace("{v}", verb)) for t in phrasings
+                                        for verb in grammar.VISIT_VERBS}
+
+
+def _clauses_the_grammar_says(templates: ann.TemplateSet) -> list[str]:
+    """The set's clauses (not its fillers) said inside some phrasing of the pattern writer, up
+    to case, punctuation and the names of the slots (a compass heading left out)."""
+    said = [f" {s} " for s in _pattern_sayings()]
+    clauses = (templates.starts + templates.firsts + templates.thens + templates.reversals
+               + templates.avoids_before + templates.avoids_after)
+    return [c for c in clauses if any(f" {_words(c.replace('{dir}', ''))} " in s for s in said)]
+
+
+def test_the_pattern_writer_says_no_clause_of_held_out_template_set_b() -> None:
+    # set B is the held-out check (a serving floor) of models/helsinki and models/general, both
+    # trained on this grammar's data; until session 15 the grammar said 10 of its 21 clauses
+    # ("before heading to B, stop at A", ", without passing X", "departing S", "get to X"),
+    # and 237 of its 300 rows used one
+    assert _clauses_the_grammar_says(ann.TEMPLATES["B"]) == []
+    # the check sees a clause inside a longer phrasing, with other names or another verb
+    assert {"go {dir}to {place}", " and then {place}", "visit {b} after {a}",
+            ", never fly over {x}"} <= set(_clauses_the_grammar_says(ann.TEMPLATES["A"]))

@@ -568,12 +568,12 @@ _OPENERS = ("", "", "", "", "please", "drone,", "robot,", "okay,", "alright,", "
             "now,", "next task:", "mission:")
 _CLOSERS = (".", "", ".", " please.", "!", ", thanks.", " thank you.", ".")
 _STARTS = ("from {s},", "starting at {s},", "take off from {s} and", "leave {s} and",
-           "begin at {s},", "starting from {s},", "you are at {s};", "departing {s},")
+           "begin at {s},", "starting from {s},", "you are at {s};", "setting out from {s},")
 _LANDINGS = (", then land at {c}", " and finally land at {c}", ", and end at {c}",
              ", then finish at {c}", " before landing at {c}", ", ending at {c}")
 
 
-_THENS = (", then ", " and then ", ", after that ", ", and next ", ". then ")
+_THENS = (", then ", " and then ", ", after that ", ", and from there ", ". then ")
 
 
 def said_before(rng: random.Random, clauses: Sequence[str], task: str, names: Sequence[str],

@@ -41,9 +41,12 @@ COUNT_WORDS = {1: ("once", "one time", "1 time", "a single time"),
                4: ("four times", "4 times"),
                5: ("five times", "5 times")}
 
-VISIT_VERBS = ("visit", "go to", "fly to", "head to", "reach", "get to", "travel to",
-               "navigate to", "move to", "make your way to", "stop by", "go over to",
+VISIT_VERBS = ("visit", "go to", "fly to", "head to", "reach", "make it to", "head over to",
+               "cruise to", "move to", "make your way to", "stop by", "go over to",
                "proceed to", "arrive at", "pass through", "drop by", "check out", "go see")
+"""Neither these nor any phrasing here says a clause of `annotate.TEMPLATES["B"]` ("get to",
+"travel to", "navigate to" are its first moves): set B is the held-out check of the models
+trained on this grammar (tests/test_patterns.py guards it)."""
 
 TEMPLATES: dict[str, tuple[str, ...]] = {
     "visit": (
@@ -98,15 +101,15 @@ TEMPLATES: dict[str, tuple[str, ...]] = {
         "{v} {b}; first, though, {v} {a}", "{v} {b} after first visiting {a}",
         "before you {v} {b}, {v} {a}", "{v} {a} on your way to {b}",
         "{v} {b}, stopping at {a} first", "{v} {b} but go to {a} before that",
-        "before heading to {b}, stop at {a}", "{v} {b} after {a}, other places are fine too",
-        "{v} {b} later, having been to {a}",
-        "once you are at {a}, carry on to {b}", "after your stop at {a}, {v} {b}",
+        "before setting off for {b}, stop at {a}",
+        "{v} {b} after {a}, other places are fine too", "{v} {b} later, having been to {a}",
+        "once you have arrived at {a}, carry on to {b}", "after your stop at {a}, {v} {b}",
         "before you reach {b}, make a stop at {a}",
         # "once" said of a sequence as often as of an avoid-until or an order ("only once you
         # have visited B may you go to A"): with two such phrasings of 43, "once" was said of
         # an until four times as often, and the from-scratch runs read "once you are at A,
         # get to B" as `!a U b` (session 15)
-        "once you get to {a}, {v} {b}", "as soon as you have reached {a}, {v} {b}",
+        "once you arrive at {a}, {v} {b}", "as soon as you have reached {a}, {v} {b}",
         "once {a} is behind you, {v} {b}", "{v} {b} once you have stopped at {a}",
         "once you have made it to {a}, {v} {b} next", "when you reach {a}, {v} {b}",
         "{v} {a}, and once you have been there, go on to {b}",
@@ -372,7 +375,7 @@ TEMPLATES: dict[str, tuple[str, ...]] = {
         "avoid {a} until you reach {b}", "do not go to {a} until you have visited {b}",
         "don't visit {a} before {b}", "stay away from {a} until {b} has been visited",
         "{a} is off limits until you reach {b}", "first go to {b}; until then, avoid {a}",
-        "keep out of {a} till you get to {b}", "never enter {a} before visiting {b}",
+        "keep out of {a} till you have made it to {b}", "never enter {a} before visiting {b}",
         "{a} must be avoided until {b} is reached", "do not go near {a} until {b}",
         "go to {b}, and don't go to {a} before that",
         "you can only go to {a} once you have visited {b}; you must visit {b}",
@@ -386,7 +389,7 @@ TEMPLATES: dict[str, tuple[str, ...]] = {
         "{b} first, and only then may you go to {a} if you want",
         "make sure you have visited {b} before you ever {v} {a}",
         "put off going to {a} until you reach {b}", "not a single visit to {a} before {b}",
-        "whether or not you {v} {a}, don't do it before {b}, and do get to {b}",
+        "whether or not you {v} {a}, don't do it before {b}, and do reach {b}",
         "wait until you have been to {b} before you {v} {a}",
     ),
     "future_avoidance": (
@@ -414,9 +417,9 @@ TEMPLATES: dict[str, tuple[str, ...]] = {
         "each time you visit {a}, visit {b} at some point afterwards",
         "whenever you reach {a}, you must reach {b} later", "if you ever go to {a}, {b} must follow at some point",
         "each visit to {a} must be followed, sooner or later, by a visit to {b}",
-        "every visit to {a} should eventually be followed by {b}",
+        "every visit to {a} should eventually lead on to {b}",
         "after every trip to {a}, go to {b} at some later time", "{v} {b} sometime after each visit to {a}",
-        "once you are at {a}, you need to get to {b} eventually, every time",
+        "each time you find yourself at {a}, you need to reach {b} eventually",
         "whenever you pass {a}, head to {b} afterwards",
         "each time you fly past {a}, {v} {b} later on",
         "any time you end up at {a}, {b} should follow sometime after",
@@ -427,7 +430,7 @@ TEMPLATES: dict[str, tuple[str, ...]] = {
         "every time you reach {a}, go straight to {b} next",
         "after each visit to {a}, your next stop must be {b}",
         "if you go to {a}, go directly to {b} right after",
-        "{a} must always be immediately followed by {b}",
+        "{b} must always come immediately after {a}",
         "visit {b} right after every visit to {a}",
         "each time you are at {a}, the very next place must be {b}",
         "whenever {a} is visited, {b} must be visited right after it",
@@ -443,7 +446,7 @@ TEMPLATES: dict[str, tuple[str, ...]] = {
         "go to {b} immediately after {a} and at no other time",
         "whenever you visit {a} go to {b} next, and visit {b} only right after {a}",
         "{b} must come right after {a}, and {b} may only come right after {a}",
-        "every visit to {a} is immediately followed by {b}, and every visit to {b} immediately follows {a}",
+        "every visit to {a} leads straight to {b}, and every visit to {b} comes straight after {a}",
         "visit {a} if and only if you visit {b} next",
         "you are at {b} exactly when you were at {a} just before",
         "go to {b} next exactly when you are at {a}, never otherwise",
@@ -458,7 +461,7 @@ TEMPLATES: dict[str, tuple[str, ...]] = {
     ),
     "wait": (
         "stay at {a} until you go to {b}", "wait at {a} until {b}",
-        "remain at {a} until reaching {b}", "don't leave {a} until you get to {b}",
+        "remain at {a} until reaching {b}", "don't leave {a} until you go on to {b}",
         "keep at {a} until {b}", "hover at {a} until you can go to {b}",
         "remain in {a} till {b}", "stay in {a} and then go to {b}, not leaving {a} before",
         "be at {a} the whole time until {b}", "stay at {a} up until {b}",
@@ -530,7 +533,7 @@ last pair first: "C only after B, and B only after A"."""
 BARE: dict[str, tuple[str, ...]] = {
     "sequenced_visit": ("{C}", "{S}", "{L}", "{C}, one after another", "{L}, in the order I said"),
     "sequenced_visit2": ("{a}, then {b}", "{a} and then {b}", "{a}, {b}", "{a} and {b}",
-                         "{a} first, then {b}", "{a} followed by {b}"),
+                         "{a} first, then {b}", "{a}, and after that {b}"),
 }
 """A route said as a bare list of its stops, with no verb (the module docstring says why it is a
 route). By default these are among their family's other phrasings (about one in four or five);
@@ -545,12 +548,13 @@ AVOID_AFTER: dict[str, tuple[str, ...]] = {
             ", but you can't go to {x}", " but never enter {x}", ", but never visit {x}",
             " but keep clear of {x} the whole time", ", but whatever you do, avoid {x}"),
     "while": (" while avoiding {x}", ", while avoiding {x}", " while staying away from {x}",
-              " while keeping clear of {x}", " while never flying over {x}",
+              " while keeping your distance from {x}", " while never flying over {x}",
               ", all the while avoiding {x}", " while keeping out of {x}",
               " while you stay away from {x}", " while not going near {x}"),
-    "without": (" without flying over {x}", ", without passing {x}", " without going through {x}",
-                " without ever entering {x}", " without visiting {x}", " without going near {x}",
-                " without crossing {x}", " without passing over {x}", ", without going to {x}"),
+    "without": (" without flying over {x}", ", without going past {x}",
+                " without going through {x}", " without ever entering {x}",
+                " without visiting {x}", " without going near {x}", " without crossing {x}",
+                " without passing over {x}", ", without going to {x}"),
     "and": (", and avoid {x}", " and never fly over {x}", " and stay away from {x}",
             ", and don't go to {x}", ", and never go near {x}", ", and keep out of {x}",
             " and avoid {x} at all times", ", and {x} must be avoided", " and do not visit {x}"),
@@ -577,7 +581,7 @@ AVOID_UNTIL_AFTER = (", but don't enter {x} until you have been to {a}",
                      ", but avoid {x} until you reach {a}",
                      " but stay away from {x} until {a} has been visited",
                      ", and don't go to {x} before {a}",
-                     " while staying out of {x} until you get to {a}",
+                     " while staying out of {x} until you make it to {a}",
                      ", but never fly over {x} before reaching {a}",
                      " without entering {x} before {a}",
                      ". do not go near {x} until you have visited {a}",
@@ -596,11 +600,11 @@ SEQUENCE_STYLES: tuple[Callable[[Sequence[str], random.Random], str], ...] = (
     lambda xs, r: " and then ".join(xs),
     lambda xs, r: ", ".join(xs[:-1]) + ", and then " + xs[-1] if len(xs) > 1 else xs[0],
     lambda xs, r: ", after that ".join(xs),
-    lambda xs, r: ", followed by ".join(xs),
+    lambda xs, r: ", then on to ".join(xs),
     lambda xs, r: (f"first {xs[0]}, " + "".join(f"then {x}, " for x in xs[1:-1])
                    + f"and finally {xs[-1]}") if len(xs) > 1 else xs[0],
     lambda xs, r: ". then ".join(xs),
-    lambda xs, r: "; next ".join(xs),
+    lambda xs, r: "; next stop ".join(xs),
     lambda xs, r: ", ".join(xs[:-1]) + " and lastly " + xs[-1] if len(xs) > 1 else xs[0],
     lambda xs, r: " then ".join(xs),
     lambda xs, r: ", ".join(xs) + ", in that order" if len(xs) > 1 else xs[0],
