@@ -25,8 +25,10 @@ general parser (its vocabulary and weights): a map's own model built on the gene
 models/helsinki fine-tuned on the annotator's Helsinki trajectories and the patterns.
 
 ``--workers N`` trains on N processes of one thread each (`parallel`: each owns a share of the
-instructions, the gradients are summed before every step), N times the examples per second up
-to the cost of agreeing; the budget is CPU time per worker.
+instructions, the gradients are summed before every step): 2 workers read 1.39 times the
+instructions per second of one early in epoch 1 (models/general/README.md, session 15), the
+faster waiting for the slower at each step. The budget is CPU time per worker, which such waits
+do not use, so wall time runs ahead of it.
 
 Model selection: the mean of the cities' dev goal accuracy (by planning) and the share of dev
 pattern instructions whose top parse is consistent with all their trajectories; no label.
