@@ -50,7 +50,7 @@ from ltl_parser_node.data import DEV_FRACTION, DEV_SEED, CityData, Example, load
 from ltl_parser_node.evaluate import evaluate
 from ltl_parser_node.metrics import edit_distance
 from ltl_parser_node.model import EncodedInput, ModelConfig, SemanticParser, Vocabulary
-from ltl_parser_node.parallel import SOLO, Group, WorkerError, stratified_order
+from ltl_parser_node.parallel import SOLO, Group, WorkerError
 from osm_map_server.environment import Environment, load_environment
 
 SIGNALS = ("trace", "alt", "prefix", "planner", "mention", "cover", "canonical", "proposals")
@@ -349,11 +349,10 @@ class Trainer:
         return dev["goal_accuracy"], dev.get("reward", 0.0)
 
     def epoch_order(self) -> list[int]:
-        """This epoch's order of the training examples, the same in every worker: drawn from
-        the seed and the epoch alone, batch by batch one example of each residue class mod the
-        batch size (`stratified_order`), so that workers get equal shares of each batch."""
-        rng = np.random.default_rng([self.config.seed, self.epoch])
-        return stratified_order(len(self.train), self.config.batch_size, rng)
+        """This epoch's order of the training examples: a permutation from the trainer's own
+        stream, so the per-city and SAIL recipes (one process) train as they always did
+        (`GeneralTrainer`, which runs on workers, shares one order between them)."""
+        return [int(i) for i in self.rng.permutation(len(self.train))]
 
     def run_epoch(self, deadline: float) -> dict:
         order, size = self.epoch_order(), self.config.batch_size

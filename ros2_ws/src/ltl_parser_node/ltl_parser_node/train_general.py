@@ -51,7 +51,7 @@ from ltl_parser_node.data import DEV_FRACTION, DEV_SEED, Example, load_city_dir,
     split_by_trajectory
 from ltl_parser_node.evaluate import city_dirs, evaluate
 from ltl_parser_node.model import GENERAL_CONFIG, ModelConfig, SemanticParser, Vocabulary
-from ltl_parser_node.parallel import SOLO, Group, launch
+from ltl_parser_node.parallel import SOLO, Group, launch, stratified_order
 from ltl_parser_node.patterns import holds, proposals as pattern_proposals
 from ltl_parser_node.text import LandmarkMatcher, encode_text
 from ltl_parser_node.train import CHECKPOINT_FILE, DEFAULT_SIGNALS, METRICS_FILE, CityTask, \
@@ -184,6 +184,13 @@ class GeneralTrainer(Trainer):
         wanted = ltl.propositions(ltl.parse_postfix(row.example.formula))
         groundable = set(self.inputs[index].grounding.values())
         return {row.example.formula: 1.0} if wanted <= groundable else {}
+
+    def epoch_order(self) -> list[int]:
+        """This epoch's order of the training examples, the same in every worker: drawn from
+        the seed and the epoch alone, batch by batch one example of each residue class mod the
+        batch size (`stratified_order`), so that workers get equal shares of each batch."""
+        rng = np.random.default_rng([self.config.seed, self.epoch])
+        return stratified_order(len(self.train), self.config.batch_size, rng)
 
     def dev_scores(self) -> dict:
         return self.dev_set.scores(self.parser, self.config.beam, self.group)
