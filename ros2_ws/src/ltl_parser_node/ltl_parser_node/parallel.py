@@ -13,6 +13,7 @@ from __future__ import annotations
 import datetime
 import os
 import socket
+import sys
 from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Sequence, TypeVar
 
@@ -143,6 +144,12 @@ def _worker(rank: int, size: int, port: int, timeout: float, target: Callable[..
         line = (str(exc).strip().splitlines() or [""])[0]
         results.put((kind, rank, f"{type(exc).__name__}: {line}"))
         raise
+    # Done, its result and files written: leave without the interpreter's teardown. In one CI
+    # run a worker that had trained its last epoch died of SIGABRT ("terminate called without
+    # an active exception"), which is what gloo's threads do when torn down under a process.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)
 
 
 def _drained(results: Any) -> list[tuple[str, int, Any]]:
