@@ -255,13 +255,20 @@ def _prefix_operand(token: str, position: int, placeholders: Mapping[str, Formul
                          f"placeholder; placeholders: {known})", token, position)
 
 
-def to_postfix(f: Formula) -> str:
-    """Postfix string; n-ary & and | are written as a left fold of binary operators."""
+def _leaf_text(f: Formula) -> str | None:
+    """How both written forms spell a leaf: a proposition as itself, a constant by its name;
+    None for an operator node."""
     if isinstance(f, str):
         return f
+    return f[0] if len(f) == 1 else None
+
+
+def to_postfix(f: Formula) -> str:
+    """Postfix string; n-ary & and | are written as a left fold of binary operators."""
+    leaf = _leaf_text(f)
+    if leaf is not None:
+        return leaf
     op = f[0]
-    if len(f) == 1:
-        return op
     if op in UNARY:
         return f"{to_postfix(f[1])} {op}"
     parts = [to_postfix(a) for a in f[1:]]
@@ -273,11 +280,10 @@ def to_postfix(f: Formula) -> str:
 
 def to_infix(f: Formula) -> str:
     """Readable infix: '(at_a & F (at_b & F at_c)) & G !at_d'."""
-    if isinstance(f, str):
-        return f
+    leaf = _leaf_text(f)
+    if leaf is not None:
+        return leaf
     op = f[0]
-    if len(f) == 1:
-        return op
     if op in UNARY:
         return f"!{_wrapped(f[1])}" if op == "!" else f"{op} {_wrapped(f[1])}"
     return f" {op} ".join(_wrapped(a) for a in f[1:])
