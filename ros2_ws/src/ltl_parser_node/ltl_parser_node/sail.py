@@ -56,8 +56,8 @@ from ltl_parser_node.model import Candidate, EncodedInput, Ensemble, ModelConfig
     Vocabulary
 from ltl_parser_node.sail_data import MAP_NAMES, Instruction, Paragraph, SailData, load_map_data
 from ltl_parser_node.text import words
-from ltl_parser_node.train import METRICS_FILE, TrainConfig, Trainer, fit_and_save, \
-    seed_everything
+from ltl_parser_node.train import METRICS_FILE, CachedReward, TrainConfig, Trainer, \
+    fit_and_save, seed_everything
 from osm_map_server.sail import HEADINGS, ITEM_NAMES, MAX_STEPS, NUMBER_WORDS, \
     RELATIVE_HEADINGS, Pose, SailEnvironment, item_names, spoken_names
 
@@ -190,26 +190,16 @@ def intersections(poses: Sequence[Pose]) -> list[tuple[int, int]]:
 
 # --------------------------------------------------------------------------- training
 
-class SailRewarder:
+class SailRewarder(CachedReward):
     """Reward of a formula for a sentence: the trace satisfies it and its plan ends at the
     follower's end pose; cached per (example, formula)."""
 
     def __init__(self, walkers: dict[str, Walker], named: frozenset[str]):
+        super().__init__()
         self.walkers = walkers
         self.named = named
-        self._cache: dict[tuple[int, str], float] = {}
 
-    def __call__(self, index: int, example: SailExample, postfix: str,
-                 mentioned: set[str]) -> float:
-        key = (index, postfix)
-        if key not in self._cache:
-            try:
-                self._cache[key] = self.reward(example, postfix, mentioned)
-            except ltl.ProgressionTooLarge:  # too large to check on the trace: rejected
-                self._cache[key] = 0.0
-        return self._cache[key]
-
-    def reward(self, example: SailExample, postfix: str, mentioned: set[str]) -> float:
+    def _reward(self, example: SailExample, postfix: str, mentioned: set[str]) -> float:
         """0 unless the trace satisfies the formula, its plan ends at the follower's end pose and
         every named proposition it uses (a numbered position, an item here) is one the sentence
         names."""

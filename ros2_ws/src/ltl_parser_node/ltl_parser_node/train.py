@@ -37,7 +37,7 @@ import sys
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 import torch
@@ -120,19 +120,14 @@ class CityTask:
         return self.env.landmark(example.trajectory[0]).cell
 
 
-class Rewarder:
-    """Reward of a formula for an example under the chosen weak signals, cached."""
+class CachedReward:
+    """A reward of a formula for a training example, cached per (example index, formula): beam
+    search proposes the same formulas epoch after epoch. Subclasses compute it in `_reward`."""
 
-    def __init__(self, task: CityTask, signals: Sequence[str]):
-        unknown = set(signals) - set(SIGNALS)
-        if unknown:
-            raise ValueError(f"unknown signal(s) {sorted(unknown)}; known: {', '.join(SIGNALS)}")
-        self.task = task
-        self.signals = frozenset(signals)
+    def __init__(self) -> None:
         self._cache: dict[tuple[int, str], float] = {}
-        self._plans: dict[tuple[int, str], list[str] | None] = {}
 
-    def __call__(self, index: int, example: Example, postfix: str, mentioned: set[str]) -> float:
+    def __call__(self, index: int, example: Any, postfix: str, mentioned: set[str]) -> float:
         key = (index, postfix)
         if key not in self._cache:
             try:
@@ -140,6 +135,22 @@ class Rewarder:
             except ltl.ProgressionTooLarge:  # too large to check on the trace: rejected
                 self._cache[key] = 0.0
         return self._cache[key]
+
+    def _reward(self, example: Any, postfix: str, mentioned: set[str]) -> float:
+        raise NotImplementedError
+
+
+class Rewarder(CachedReward):
+    """Reward of a formula for an example under the chosen weak signals, cached."""
+
+    def __init__(self, task: CityTask, signals: Sequence[str]):
+        unknown = set(signals) - set(SIGNALS)
+        if unknown:
+            raise ValueError(f"unknown signal(s) {sorted(unknown)}; known: {', '.join(SIGNALS)}")
+        super().__init__()
+        self.task = task
+        self.signals = frozenset(signals)
+        self._plans: dict[tuple[int, str], list[str] | None] = {}
 
     def planned_landmarks(self, start: int, postfix: str) -> list[str] | None:
         """Landmark names along the planner's path for the formula (None: no plan), cached."""
