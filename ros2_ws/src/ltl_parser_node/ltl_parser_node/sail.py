@@ -35,7 +35,6 @@ the dev paragraphs:
 from __future__ import annotations
 
 import itertools
-import json
 import math
 import re
 import sys
@@ -56,8 +55,8 @@ from ltl_parser_node.model import Candidate, EncodedInput, Ensemble, ModelConfig
     Vocabulary
 from ltl_parser_node.sail_data import MAP_NAMES, Instruction, Paragraph, SailData, load_map_data
 from ltl_parser_node.text import words
-from ltl_parser_node.train import METRICS_FILE, CachedReward, TrainConfig, Trainer, \
-    fit_and_save, seed_everything
+from ltl_parser_node.train import CachedReward, TrainConfig, Trainer, fit_and_save, \
+    seed_everything
 from osm_map_server.sail import HEADINGS, ITEM_NAMES, MAX_STEPS, NUMBER_WORDS, \
     RELATIVE_HEADINGS, Pose, SailEnvironment, item_names, spoken_names
 
@@ -397,11 +396,7 @@ class SailTrainer(Trainer):
         self.mentioned = [set(inp.text.mentioned) for inp in self.inputs]
         self.proposed = [proposals(ex.instruction, walkers[ex.map_name].labels(ex.instruction),
                                    self.parser.config.max_tokens) for ex in train]
-        self.memory: dict[int, dict[str, float]] = {}
-        self.epoch = 0
-        self.history: list[dict] = []
-        self.best: dict | None = None
-        self.best_state: dict | None = None
+        self._start_loop()
         maps = [w.env.sail for w in walkers.values()]
         self.kinds = {"floor": sorted({f for m in maps for f in m.floors}),
                       "wall": sorted({w for m in maps for w in m.walls}),
@@ -436,14 +431,10 @@ class SailTrainer(Trainer):
         return (dev["pose_accuracy"], dev["goal_accuracy"], dev["reward"])
 
     def save_model(self, out: Path, seconds: float) -> None:
-        if self.best_state is not None:
-            self.parser.network.load_state_dict(self.best_state)
-        self.parser.save(out)
         metrics = {**self.parser.info, "train_sentences": len(self.train),
                    "dev_sentences": len(self.dev), "dev_fraction": DEV_FRACTION,
-                   "dev": self.best, "train_seconds": round(seconds, 1),
-                   "train_config": asdict(self.config), "history": self.history}
-        (out / METRICS_FILE).write_text(json.dumps(metrics, indent=1) + "\n")
+                   "dev": self.best, "train_seconds": round(seconds, 1)}
+        self._write_best(out, metrics)
 
 
 def train_fold(data_dir: Path, test_map: str, out: Path, config: TrainConfig,

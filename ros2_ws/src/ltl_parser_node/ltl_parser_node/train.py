@@ -259,6 +259,11 @@ class Trainer:
         self.mentioned = [set(inp.text.mentioned) for inp in self.inputs]
         self.proposed = [proposals(inp.text.mentioned, self.parser.config.max_tokens)
                          for inp in self.inputs]
+        self._start_loop()
+
+    def _start_loop(self) -> None:
+        """What the training loop grows and a checkpoint keeps besides the weights and the
+        optimizer: the remembered rewards, the epoch count, the history, the best epoch."""
         self.memory: dict[int, dict[str, float]] = {}
         self.epoch = 0
         self.history: list[dict] = []
@@ -472,14 +477,19 @@ class Trainer:
         self.best, self.best_state = state["best"], state["best_state"]
 
     def save_model(self, out: Path, seconds: float) -> None:
-        if self.best_state is not None:
-            self.parser.network.load_state_dict(self.best_state)
-        self.parser.save(out)
         metrics = {"city": self.task.data.city, "split": "dev",
                    "dev_fraction": DEV_FRACTION, "dev_seed": DEV_SEED,
                    "train_examples": len(self.train), "dev_examples": len(self.dev),
-                   "dev": self.best, "train_seconds": round(seconds, 1),
-                   "train_config": asdict(self.config), "history": self.history}
+                   "dev": self.best, "train_seconds": round(seconds, 1)}
+        self._write_best(out, metrics)
+
+    def _write_best(self, out: Path, metrics: dict) -> None:
+        """The best epoch's weights (the last epoch's when none was kept) and metrics.json:
+        ``metrics``, then the training config and the history."""
+        if self.best_state is not None:
+            self.parser.network.load_state_dict(self.best_state)
+        self.parser.save(out)
+        metrics = {**metrics, "train_config": asdict(self.config), "history": self.history}
         (out / METRICS_FILE).write_text(json.dumps(metrics, indent=1) + "\n")
 
 

@@ -36,10 +36,9 @@ pattern instructions whose top parse is consistent with all their trajectories; 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
@@ -54,8 +53,8 @@ from ltl_parser_node.model import GENERAL_CONFIG, ModelConfig, SemanticParser, V
 from ltl_parser_node.parallel import SOLO, Group, launch, stratified_order
 from ltl_parser_node.patterns import holds, proposals as pattern_proposals
 from ltl_parser_node.text import LandmarkMatcher, encode_text
-from ltl_parser_node.train import CHECKPOINT_FILE, DEFAULT_SIGNALS, METRICS_FILE, CityTask, \
-    Rewarder, TrainConfig, Trainer, proposals, run_training, seed_everything
+from ltl_parser_node.train import CHECKPOINT_FILE, DEFAULT_SIGNALS, CityTask, Rewarder, \
+    TrainConfig, Trainer, proposals, run_training, seed_everything
 from ltl_planner_node import ltl
 from osm_map_server.environment import load_environment
 
@@ -158,11 +157,7 @@ class GeneralTrainer(Trainer):
                                          + proposals(inp.text.mentioned[:SLOTS], max_tokens)))
                          for r, inp in zip(self.train, self.inputs)]
         self._pattern_cache: dict[tuple[int, str], float] = {}
-        self.memory: dict[int, dict[str, float]] = {}
-        self.epoch = 0
-        self.history: list[dict] = []
-        self.best: dict | None = None
-        self.best_state: dict | None = None
+        self._start_loop()
 
     def _matcher(self, row: Row) -> LandmarkMatcher:
         return (self.city_matchers[row.city] if row.city is not None
@@ -202,9 +197,6 @@ class GeneralTrainer(Trainer):
                    worker_seconds: Sequence[float] = ()) -> None:
         """The kept weights and metrics.json; ``seconds``: CPU time of all workers together,
         ``worker_seconds`` each one's."""
-        if self.best_state is not None:
-            self.parser.network.load_state_dict(self.best_state)
-        self.parser.save(out)
         metrics = {"environment": "general", "split": "dev", "dev_fraction": DEV_FRACTION,
                    "dev_seed": DEV_SEED, "targets": self.targets_kind,
                    "cities": [c.data.city for c in self.cities],
@@ -212,9 +204,8 @@ class GeneralTrainer(Trainer):
                    "dev_examples": self.dev_set.size,
                    "dev": self.best, "train_cpu_seconds": round(seconds, 1),
                    "train_wall_seconds": round(wall_seconds, 1),
-                   "worker_cpu_seconds": [round(s, 1) for s in worker_seconds or [seconds]],
-                   "train_config": asdict(self.config), "history": self.history}
-        (out / METRICS_FILE).write_text(json.dumps(metrics, indent=1) + "\n")
+                   "worker_cpu_seconds": [round(s, 1) for s in worker_seconds or [seconds]]}
+        self._write_best(out, metrics)
 
 
 def load_cities(data_dir: Path, exclude: Sequence[str] = ()) \
