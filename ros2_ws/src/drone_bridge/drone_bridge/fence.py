@@ -115,18 +115,3 @@ def fence_items(zones: list[Zone]) -> list[MissionItem]:
             items.append(MissionItem(len(items), command, MAV_FRAME_GLOBAL, to_deg_e7(lat),
                                      to_deg_e7(lon), 0.0, float(len(zone.vertices))))
     return items
-
-
-def zones_from_items(items: list[MissionItem]) -> list[Zone]:
-    """Fence items (as downloaded) back to zones; ValueError on a truncated polygon."""
-    zones, n = [], 0
-    while n < len(items):
-        first = items[n]
-        count = int(first.param1)
-        if count < 3 or n + count > len(items):
-            raise ValueError(f"fence item {n}: polygon of {count} vertices")
-        vertices = [(item.lat, item.lon) for item in items[n:n + count]]
-        zones.append(Zone(vertices, first.command == MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION,
-                          f"polygon at item {n}"))
-        n += count
-    return zones

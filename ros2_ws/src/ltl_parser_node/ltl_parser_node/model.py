@@ -47,7 +47,7 @@ from ltl_parser_node.text import LANDMARK_TOKEN, TEXT_FORMS, EncodedText, Landma
 from ltl_parser_node.weights import ModelFileError, checked_sizes, load_network, read_model_json
 
 PAD, UNK = "<pad>", "<unk>"
-EOS, BOS = "<eos>", "<s>"
+EOS = "<eos>"
 OPERATOR_TOKENS = ("!", "F", "G", "&", "|", "U")
 """Default output operators: all of ltl.OPERATORS but X. The reward trace has one state per
 landmark while a flown path has one per cell, so "next" means different things in training and
@@ -771,8 +771,3 @@ def _select(scores: np.ndarray, k: int, epsilon: float,
         chosen.append(pick)
         taken.add(pick)
     return chosen
-
-
-def count_parameters(module: nn.Module) -> int:
-    return sum(p.numel() for p in module.parameters())
-

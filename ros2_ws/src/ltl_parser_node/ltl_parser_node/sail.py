@@ -36,8 +36,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import re
-import sys
 import time
 from dataclasses import asdict, dataclass
 from functools import cached_property
@@ -46,7 +44,6 @@ from typing import Callable, Sequence
 
 import numpy as np
 import torch
-from tqdm import tqdm
 
 from ltl_planner_node import ltl
 from ltl_planner_node.planner import PlanningError, plan, plan_ends
