@@ -3,6 +3,7 @@ name exactly their intent's landmarks, avoid clauses off the trajectory and on t
 and files that the paper-format loader reads unchanged."""
 from __future__ import annotations
 
+import dataclasses
 import json
 import random
 
@@ -38,8 +39,15 @@ def test_same_seed_same_files(env, tmp_path) -> None:
                                              ann.annotate(env, 15, seed=3, templates="A")]
 
 
+def phrasings(templates: ann.TemplateSet) -> frozenset[str]:
+    """Every phrasing of a template set: each field but its name, the empty phrasing left out."""
+    said = [getattr(templates, f.name) for f in dataclasses.fields(templates) if f.name != "name"]
+    return frozenset(t for part in said for t in ((part,) if isinstance(part, str) else part)) \
+        - {""}
+
+
 def test_template_sets_are_disjoint(annotations) -> None:
-    a, b = (ann.TEMPLATES[name].all_templates() for name in ("A", "B"))
+    a, b = (phrasings(ann.TEMPLATES[name]) for name in ("A", "B"))
     assert a and b and not a & b
     utterances = {name: {u for x in annotations[name] for u in x.utterances} for name in "AB"}
     assert not utterances["A"] & utterances["B"]

@@ -165,15 +165,26 @@ def _nested(levels: int) -> ltl.Formula:
 
 # ----------------------------------------------------------------------------- decoding grammar
 
+def next_tokens(prefix: list[str], budget: int,
+                operands: list[str]) -> tuple[frozenset[str], bool]:
+    """What the decoder allows after a postfix prefix within `budget` tokens, built from the
+    grammar it uses (ltl.token_kind, ltl.DEPTH_CHANGE, ltl.allowed_kinds), and whether the
+    prefix is one whole formula (so it may stop)."""
+    depth = sum(ltl.DEPTH_CHANGE[ltl.token_kind(t)] for t in prefix)
+    kinds = ltl.allowed_kinds(depth, budget - len(prefix))
+    allowed = {t for t in (*operands, *ltl.OPERATORS) if ltl.token_kind(t) in kinds}
+    return frozenset(allowed), depth == 1
+
+
 def test_next_tokens_enforce_one_formula_within_budget() -> None:
     props = [A, B]
-    allowed, complete = ltl.next_tokens([], 3, props)
+    allowed, complete = next_tokens([], 3, props)
     assert complete is False and set(props) <= allowed and not allowed & set(ltl.OPERATORS)
-    allowed, complete = ltl.next_tokens([A], 3, props)
+    allowed, complete = next_tokens([A], 3, props)
     assert complete is True and set(ltl.UNARY) <= allowed and not allowed & set(ltl.BINARY)
-    allowed, complete = ltl.next_tokens([A, B], 3, props)
+    allowed, complete = next_tokens([A, B], 3, props)
     assert allowed == frozenset(ltl.BINARY)  # only a binary operator completes in one token
-    allowed, _ = ltl.next_tokens([A], 1, props)
+    allowed, _ = next_tokens([A], 1, props)
     assert allowed == frozenset()
 
 
@@ -184,7 +195,7 @@ def test_random_constrained_walks_always_complete() -> None:
         budget = rng.randint(1, 12)
         prefix: list[str] = []
         while True:
-            allowed, complete = ltl.next_tokens(prefix, budget, props)
+            allowed, complete = next_tokens(prefix, budget, props)
             if complete and (not allowed or rng.random() < 0.3):
                 break
             assert allowed, f"dead end at {prefix} with budget {budget}"

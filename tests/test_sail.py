@@ -21,8 +21,7 @@ from ltl_parser_node.model import Ensemble, ModelConfig, SemanticParser, Vocabul
 from ltl_parser_node.sail_data import MAP_NAMES, Instruction, load_map_data, read_settrc
 from osm_map_server import cli
 from osm_map_server.environment import MapError, load_environment
-from osm_map_server.sail import (HEADINGS, Pose, pose_propositions, read_sail_map,
-                                 relative_propositions, sail_environment)
+from osm_map_server.sail import Pose, pose_propositions, read_sail_map, relative_propositions
 from ros_graph import shared_data
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -99,8 +98,8 @@ def test_the_parser_reads_go_forward_to_the_hatrack_on_a_map_it_never_saw(grid):
         pytest.fail("models/sail-grid is missing: train it with ltl-train --sail")
     parser = SemanticParser.load(model)
     walker = sail.Walker(grid)
-    postfix, poses, error = sail.execute(parser, walker, Pose(1, 6, 0),
-                                         "go forward to the hatrack")
+    postfix, poses, error = sail.Follower(parser, walker).sentence(
+        Pose(1, 6, 0), "go forward to the hatrack", sail.SENTENCE_BY_SENTENCE)
     assert error is None and "at_object_hatrack" in postfix
     assert poses[-1].node == (1, 5)
 
@@ -239,7 +238,8 @@ def test_a_sentence_executes_the_best_reading_that_names_only_what_it_names(grid
     parser = NBestParser({text: [("at_sees_sofa F", -0.1), ("at_sees_hatrack F", -0.2)]},
                          mentioned=["at_object_hatrack"])
     start = Pose(1, 6, 180)
-    postfix, poses, error = sail.execute(parser, sail.Walker(grid), start, text)
+    postfix, poses, error = sail.Follower(parser, sail.Walker(grid)).sentence(
+        start, text, sail.SENTENCE_BY_SENTENCE)
     assert (postfix, error) == ("at_sees_hatrack F", None)
     assert poses[0] == start and poses[-1] == Pose(1, 6, 0)  # two turns, no step
 
@@ -255,8 +255,9 @@ def test_a_formula_naming_a_floor_or_step_count_the_sentence_does_not_say_is_ski
             ("turn right", "at_facing_wood F", "at_heading_right F", floors),
             ("go to the end of the hall", "at_steps_2 F", "at_hall_end F", steps)]:
         parser = NBestParser({text: [(misread, -0.1), (read, -0.2)]})
-        assert sail.execute(parser, walker, start, text, checked)[0] == read
-        assert sail.execute(parser, walker, start, text, sail.SENTENCE_BY_SENTENCE)[0] == misread
+        follower = sail.Follower(parser, walker)
+        assert follower.sentence(start, text, checked)[0] == read
+        assert follower.sentence(start, text, sail.SENTENCE_BY_SENTENCE)[0] == misread
     assert sail.said("walk two blocks down the stone hall to the fish", sail.NAMING_KINDS) == {
         "at_steps_2", "at_floor_gravel", "at_facing_gravel", "at_floor_concrete",
         "at_facing_concrete", "at_wall_fish", "at_facing_fish"}
@@ -366,7 +367,8 @@ def test_consensus_executes_the_end_most_of_the_n_best_reaches(grid):
     assert follower.sentence(start, text, replace(top, consensus="pose"))[1][-1] == hatrack
     assert follower.sentence(start, text, replace(by_intersection,
                                                   temperature=0.25))[1][-1] == hatrack
-    assert sail.execute(follower.parser, follower.walker, start, text)[1][-1] == hatrack
+    fresh = sail.Follower(follower.parser, follower.walker)
+    assert fresh.sentence(start, text, sail.SENTENCE_BY_SENTENCE)[1][-1] == hatrack
     assert follower.paragraph(start, [text], top) == hatrack
     assert follower.paragraph(start, [text], by_intersection) == lamp
     with pytest.raises(ValueError, match="consensus"):

@@ -50,11 +50,6 @@ class TemplateSet:
     closers: tuple[str, ...]        # filler and punctuation that close it
     heading: str                    # how a compass direction is said: "{d} "
 
-    def all_templates(self) -> frozenset[str]:
-        return frozenset(self.openers + self.starts + self.firsts + self.thens + self.reversals
-                         + self.avoids_before + self.avoids_after + self.closers
-                         + (self.heading,)) - {""}
-
 
 TEMPLATES: dict[str, TemplateSet] = {
     "A": TemplateSet(

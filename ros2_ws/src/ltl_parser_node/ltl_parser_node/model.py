@@ -12,7 +12,7 @@ Propositions get a pointer term besides: the attention score of the mentions of 
 learnt in one instruction is read in any other; a landmark never mentioned gets one learned score.
 Because the decoder sees only a window, all steps of a known sequence are scored in parallel.
 
-Decoding is type-constrained with `ltl.allowed_kinds` / `ltl.push`: a token is allowed only when
+Decoding is type-constrained (`ltl.allowed_kinds`, `ltl.DEPTH_CHANGE`): a token is allowed only when
 the prefix can still be completed into one formula within the budget, and <eos> only when the
 prefix is one formula. Every output is therefore well formed. The grammar also leaves out every
 binary operator that would make a node saying no more than one of its operands (`ltl.redundant`
@@ -380,8 +380,7 @@ class SemanticParser:
         kinds = [None if t == EOS else ltl.OPERAND if i >= first else ltl.token_kind(t)
                  for i, t in enumerate(vocab.outputs)]
         self._kinds = kinds
-        self._change = [0 if k is None else {ltl.OPERAND: 1, ltl.UNARY_OP: 0, ltl.BINARY_OP: -1}[k]
-                        for k in kinds]
+        self._change = [0 if k is None else ltl.DEPTH_CHANGE[k] for k in kinds]
         self._binary = [(i, t) for i, (t, k) in enumerate(zip(vocab.outputs, kinds))
                         if k == ltl.BINARY_OP]
         self._allowed = lru_cache(maxsize=None)(self._allowed_uncached)

@@ -672,13 +672,6 @@ class Follower:
         return next(r for r in readings if execution.end_of(r.poses[-1]) == end)
 
 
-def execute(parser: SemanticParser | Ensemble, walker: Walker, start: Pose, text: str,
-            execution: Execution = SENTENCE_BY_SENTENCE
-            ) -> tuple[str | None, list[Pose] | None, str | None]:
-    """(postfix, planned poses, error) of one sentence from `start` (`Follower.sentence`)."""
-    return Follower(parser, walker).sentence(start, text, execution)
-
-
 def is_temporal(text: str) -> bool:
     return not TEMPORAL_WORDS.isdisjoint(words(text))
 

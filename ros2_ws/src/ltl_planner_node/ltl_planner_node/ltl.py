@@ -853,6 +853,8 @@ def _reaches(source, target, successors) -> bool:
 # --------------------------------------------------------------------------- decoding grammar
 
 OPERAND, UNARY_OP, BINARY_OP = "operand", "unary", "binary"
+DEPTH_CHANGE = {OPERAND: 1, UNARY_OP: 0, BINARY_OP: -1}
+"""How a token of each kind changes the operand stack of a postfix prefix (one formula: 1)."""
 
 
 def token_kind(token: str) -> str:
@@ -863,24 +865,6 @@ def token_kind(token: str) -> str:
     if token in CONSTANTS or is_proposition(token):
         return OPERAND
     raise LTLSyntaxError("unknown token", token)
-
-
-def stack_depth(prefix: Sequence[str]) -> int:
-    """How many complete operands a postfix prefix leaves on the stack (1: a whole formula)."""
-    depth = 0
-    for i, tok in enumerate(prefix):
-        depth = push(depth, tok, i)
-    return depth
-
-
-def push(depth: int, token: str, position: int | None = None) -> int:
-    """Stack depth after one more token; raises if the token has too few operands."""
-    kind = token_kind(token)
-    need = {OPERAND: 0, UNARY_OP: 1, BINARY_OP: 2}[kind]
-    if depth < need:
-        raise LTLSyntaxError(f"operator {token} needs {need} operand(s), has {depth}", token,
-                             position)
-    return depth + {OPERAND: 1, UNARY_OP: 0, BINARY_OP: -1}[kind]
 
 
 def allowed_kinds(depth: int, remaining: int) -> frozenset[str]:
@@ -899,22 +883,6 @@ def allowed_kinds(depth: int, remaining: int) -> frozenset[str]:
     if depth >= 2:
         kinds.add(BINARY_OP)
     return frozenset(kinds)
-
-
-def next_tokens(prefix: Sequence[str], budget: int,
-                operands: Iterable[str]) -> tuple[frozenset[str], bool]:
-    """Tokens that may follow a postfix prefix within `budget` tokens in all, and whether the
-    prefix is already one complete formula (so decoding may stop)."""
-    depth = stack_depth(prefix)
-    kinds = allowed_kinds(depth, budget - len(prefix))
-    allowed: set[str] = set()
-    if OPERAND in kinds:
-        allowed.update(operands)
-    if UNARY_OP in kinds:
-        allowed.update(UNARY)
-    if BINARY_OP in kinds:
-        allowed.update(BINARY)
-    return frozenset(allowed), depth == 1
 
 
 @lru_cache(maxsize=1 << 16)
