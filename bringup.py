@@ -30,9 +30,12 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 import yaml
+
+if TYPE_CHECKING:
+    from osm_map_server.environment import Environment
 
 ROOT = Path(__file__).resolve().parent
 FASTDDS_PROFILE = ROOT / "config" / "fastdds.xml"
@@ -264,7 +267,7 @@ def build_graph(only: list[str], config: dict[str, Any], env_spec: str, run_dir:
     return graph
 
 
-def map_reach(env) -> float:
+def map_reach(env: Environment) -> float:
     """The farthest the map's region reaches from its home cell, m."""
     home = env.graph.nodes[env.home_cell]["enu"]
     return max((((e - home[0]) ** 2 + (n - home[1]) ** 2) ** 0.5 for e, n in env.region),
@@ -277,10 +280,10 @@ def environment_home(env_spec: str) -> tuple[float, float]:
     return env.graph.nodes[env.home_cell]["latlon"]
 
 
-_ENVIRONMENTS: dict[str, Any] = {}
+_ENVIRONMENTS: dict[str, Environment] = {}
 
 
-def load_environment_cached(env_spec: str):
+def load_environment_cached(env_spec: str) -> Environment:
     from osm_map_server.environment import load_environment
 
     if env_spec not in _ENVIRONMENTS:

@@ -80,7 +80,7 @@ PX4 = Autopilot(
 AUTOPILOTS = {ARDUPILOT.mav_autopilot: ARDUPILOT, PX4.mav_autopilot: PX4}
 
 
-def autopilot_of(heartbeat) -> Autopilot:
+def autopilot_of(heartbeat: mavutil.mavlink.MAVLink_heartbeat_message) -> Autopilot:
     """The autopilot a HEARTBEAT comes from; anything else is treated as ArduPilot, the
     convention most other MAVLink flight stacks follow."""
     return AUTOPILOTS.get(heartbeat.autopilot, ARDUPILOT)

@@ -16,7 +16,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path as PathMsg
@@ -44,6 +44,9 @@ from osm_map_server.environment import MAX_EXTENT_M, Environment, MapError
 from osm_map_server.interfaces import (GRAPH_TOPIC, LATCHED_QOS, MAP_FRAME, PayloadError,
                                        environment_from_json)
 from osm_map_server.ros_node import BURST_DEPTH, guarded, one_line, parameter, run_node
+
+if TYPE_CHECKING:
+    from builtin_interfaces.msg import Time
 
 NODE_NAME = "bridge"  # its name standalone and in bringup.py (--only, params-file section)
 LANDMARK_MATCH_M = 1.0  # a path pose this close to a landmark (or its cell centre) is that landmark
@@ -699,7 +702,7 @@ class BridgeNode(Node):
         super().destroy_node()
 
 
-def nav_sat_fix(t: Telemetry, stamp) -> NavSatFix:
+def nav_sat_fix(t: Telemetry, stamp: Time) -> NavSatFix:
     """NavSatFix from the vehicle's telemetry: altitude above the WGS 84 ellipsoid when the
     GPS reports it (GPS_RAW_INT alt_ellipsoid), else the vehicle's AMSL altitude; covariance
     from the GPS's accuracy estimates (h_acc / v_acc: DIAGONAL_KNOWN) or its dilution of

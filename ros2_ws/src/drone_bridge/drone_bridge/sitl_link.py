@@ -17,10 +17,14 @@ import socket
 import time
 from collections import deque
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, Callable
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from osm_map_server.safe_json import read_json
+
+if TYPE_CHECKING:
+    from pymavlink import mavutil
 
 log = logging.getLogger("drone-sitl")
 
@@ -72,7 +76,8 @@ def load_signing_state(path: str) -> dict:
 class FaultyLink:
     """Wraps a mavutil connection; `poll()` returns the messages that got through."""
 
-    def __init__(self, conn, faults: Faults, clock=time.monotonic):
+    def __init__(self, conn: mavutil.mavfile, faults: Faults,
+                 clock: Callable[[], float] = time.monotonic):
         self.conn = conn
         self.faults = faults
         self.clock = clock

@@ -25,11 +25,14 @@ import re
 import sys
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 from ltl_planner_node import ltl
 from ltl_parser_node import grammar, patterns
 from ltl_parser_node.data import TSV_COLUMNS
+
+if TYPE_CHECKING:
+    from osm_map_server.environment import Environment
 
 UTTERANCES_PER_TRAJECTORY = 3
 
@@ -288,7 +291,7 @@ def typo(rng: random.Random, name: str) -> str:
 
 # --------------------------------------------------------------------------- annotating an env
 
-def annotate(env, n: int, seed: int, templates: str,
+def annotate(env: Environment, n: int, seed: int, templates: str,
              per_trajectory: int = UTTERANCES_PER_TRAJECTORY) -> list[Annotation]:
     """Describe ``n`` simulated trajectories of an Environment with one template set."""
     from osm_map_server.trajectories import simulate
@@ -325,7 +328,7 @@ def _nearest_off_path(path: Sequence[str],
     return sorted((name for name in positions if name not in path), key=distance)
 
 
-def write_dataset(env, annotations: Sequence[Annotation], out: Path) -> None:
+def write_dataset(env: Environment, annotations: Sequence[Annotation], out: Path) -> None:
     """landmarks.json, train.tsv and paths.json in the paper's format (ids = landmark index)."""
     out.mkdir(parents=True, exist_ok=True)
     ids = {lm.name: i for i, lm in enumerate(env.landmarks)}
@@ -365,7 +368,7 @@ class LandmarkMap:
         return {p: list(v) for p, v in self.variants.items()}
 
     @classmethod
-    def from_environment(cls, env) -> "LandmarkMap":
+    def from_environment(cls, env: Environment) -> LandmarkMap:
         return cls(env.name, {lm.proposition: spoken_names(lm.name, lm.aliases)
                               for lm in env.landmarks})
 

@@ -42,7 +42,7 @@ import time
 from dataclasses import dataclass, replace
 from functools import lru_cache
 from pathlib import Path
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 import torch
 from ltl_planner_node.planner import PlanningError, plan
@@ -54,6 +54,9 @@ from ltl_parser_node.data import CityData, Example, load_city, split_by_trajecto
 from ltl_parser_node.metrics import RowScore, score_row, summarize
 from ltl_parser_node.text import LandmarkMatcher, words
 from ltl_parser_node.weights import read_model_json
+
+if TYPE_CHECKING:
+    from ltl_parser_node.interfaces import Parser
 
 
 SPLITS = ("all", "train", "dev")
@@ -75,7 +78,7 @@ class EvaluationError(ValueError):
 
 # --------------------------------------------------------------------------- parsers and maps
 
-def load_any_parser(model_dir: Path):
+def load_any_parser(model_dir: Path) -> Parser:
     """The parser saved in ``model_dir``, by config.json "kind" ("seq2seq", with its ensemble
     members if it has any, or "baseline")."""
     config_path = Path(model_dir) / "config.json"
@@ -145,7 +148,7 @@ def landmark_matcher(env: Environment) -> LandmarkMatcher:
                                           for lm in env.landmarks)
 
 
-def for_environment(parser, env: Environment):
+def for_environment(parser: Parser, env: Environment) -> Parser:
     """The parser reading this map's landmark names: a general parser is grounded to them, a
     city parser (or the baseline) reads its own."""
     bind = getattr(parser, "with_landmarks", None)
@@ -194,7 +197,7 @@ def _outcome(parser, utterance: str, start: int, planner: _Planner, fallback: bo
     return Outcome(candidates[0].postfix, None, None, first_error)
 
 
-def evaluate(parser, city_data: CityData, examples: Sequence[Example], env: Environment, *,
+def evaluate(parser: Parser, city_data: CityData, examples: Sequence[Example], env: Environment, *,
              fallback: bool = False, rows: bool = False) -> dict:
     """Score ``parser`` on ``examples`` of a city whose map is ``env``.
 

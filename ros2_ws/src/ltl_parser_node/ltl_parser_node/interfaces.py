@@ -17,7 +17,7 @@ import time
 import unicodedata
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Mapping, Protocol, Sequence
+from typing import TYPE_CHECKING, Mapping, Protocol, Sequence
 
 from ltl_parser_node.patterns import readback
 from ltl_parser_node.semantics import equivalent, fly_alike, named_start
@@ -25,6 +25,9 @@ from ltl_parser_node.text import LandmarkMatcher, cased_words, osa_distance, wor
 from ltl_planner_node import ltl
 from osm_map_server.interfaces import check_keys
 from osm_map_server.safe_json import PayloadError, read_json, write_json
+
+if TYPE_CHECKING:
+    from osm_map_server.environment import Environment
 
 GENERAL_MODEL = "general"
 """models/general: the parser for every map without a model of its own."""
@@ -302,7 +305,7 @@ def check_text(text: str, max_chars: int = MAX_INSTRUCTION_CHARS) -> str:
 
 # --------------------------------------------------------------------------- landmark mentions
 
-def environment_landmarks(environment) -> dict[str, list[str]]:
+def environment_landmarks(environment: Environment) -> dict[str, list[str]]:
     """{proposition: [name, alias, ...]} of an osm_map_server Environment."""
     return {lm.proposition: [lm.name, *lm.aliases] for lm in environment.landmarks}
 
@@ -438,8 +441,9 @@ class InstructionService:
         return cls(None, {}, load_error=reason)
 
     @classmethod
-    def load(cls, model_dir: Path, environment=None, *, beam: int = DEFAULT_BEAM,
-             max_chars: int = MAX_INSTRUCTION_CHARS) -> "InstructionService":
+    def load(cls, model_dir: Path, environment: Environment | None = None, *,
+             beam: int = DEFAULT_BEAM, max_chars: int = MAX_INSTRUCTION_CHARS
+             ) -> InstructionService:
         """Load the model in ``model_dir``; a failure is kept as the error every answer gives.
 
         ``environment`` (an osm_map_server Environment) supplies landmark names and aliases

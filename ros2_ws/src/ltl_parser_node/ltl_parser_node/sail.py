@@ -510,7 +510,7 @@ class Execution:
     temperature: float = 1.0
     unnamed_kinds: tuple[str, ...] = ()  # `NAMING_KINDS` a formula too must name only as said
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if min(self.formulas, self.ends, self.beam) < 1 or not 0 <= self.cost_weight < math.inf:
             raise ValueError(f"{self}: formulas, ends and beam must be at least 1 and "
                              "cost_weight a finite number >= 0")

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ltl_parser_node.data import warn_skipped
-from osm_map_server.sail import Pose, SailMap
+from osm_map_server.sail import Pose, SailEnvironment, SailMap
 
 MAP_NAMES = ("grid", "jelly", "l")
 """The three maps; the protocol (Chen and Mooney 2011) trains on two and tests on the third."""
@@ -196,7 +196,7 @@ def _check_pose(pose: Pose, number: int, sail: SailMap) -> None:
         raise BlockError(f"{number}: {tuple(pose)} is not a pose of map {sail.name!r}")
 
 
-def load_map_data(directory: str | Path, map_name: str):
+def load_map_data(directory: str | Path, map_name: str) -> tuple[SailEnvironment, SailData]:
     """(environment, data) of one map of a SAIL folder: map-<name>.xml and <name>.settrc."""
     from osm_map_server.sail import sail_environment
     if map_name not in MAP_NAMES:

@@ -29,6 +29,7 @@ import threading
 import time
 from collections import deque
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
@@ -49,6 +50,9 @@ from .interfaces import (FIX_TOPIC, MISSION_STATUS_TOPIC, PARSE_RESULT_TOPIC, PA
 from .planner import (DEFAULT_CYCLE_WEIGHT, DEFAULT_DEADLINE_S, DEFAULT_MAX_EXPANSIONS, Plan,
                       PlanningError, as_formula, check_size, plan, prepare)
 
+if TYPE_CHECKING:
+    from builtin_interfaces.msg import Time
+
 NODE_NAME = "planner"  # its name standalone and in bringup.py (--only, params-file section)
 TICK_S = 0.05
 PARSE_RESULT_MEMORY_S = 5.0  # a parser result whose task never came (lost) is then forgotten
@@ -62,7 +66,7 @@ class _Task:
     id: str | None = None
 
 
-def path_message(env: Environment, cells: list[int], stamp) -> Path:
+def path_message(env: Environment, cells: list[int], stamp: Time) -> Path:
     """One pose per cell centre, ENU metres in frame "map", all with the given stamp."""
     path = Path()
     path.header.frame_id, path.header.stamp = MAP_FRAME, stamp

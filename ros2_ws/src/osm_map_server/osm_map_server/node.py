@@ -6,6 +6,8 @@
 """
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from geometry_msgs.msg import Point
 from rclpy.node import Node
 from std_msgs.msg import ColorRGBA, String
@@ -17,13 +19,16 @@ from osm_map_server.interfaces import (GRAPH_TOPIC, LATCHED_QOS, MAP_FRAME, MARK
                                        environment_to_json)
 from osm_map_server.ros_node import parameter, run_node
 
+if TYPE_CHECKING:
+    from builtin_interfaces.msg import Time
+
 NODE_NAME = "map_server"  # its name standalone and in bringup.py (--only, params-file section)
 LANDMARK_COLOUR = ColorRGBA(r=0.85, g=0.15, b=0.1, a=1.0)
 BORDER_COLOUR = ColorRGBA(r=0.3, g=0.3, b=0.35, a=0.8)
 LABEL_COLOUR = ColorRGBA(r=1.0, g=1.0, b=1.0, a=1.0)
 
 
-def environment_markers(env: Environment, stamp) -> MarkerArray:
+def environment_markers(env: Environment, stamp: Time) -> MarkerArray:
     """Cell borders (one line list), a sphere and a label per landmark, in frame "map"."""
     def marker(ns: str, ident: int, kind: int) -> Marker:
         m = Marker(ns=ns, id=ident, type=kind, action=Marker.ADD)

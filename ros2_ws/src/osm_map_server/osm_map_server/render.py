@@ -6,7 +6,7 @@ Voronoi cells, labelled landmarks, and optionally a planned cell path and a flow
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 import matplotlib
 
@@ -19,6 +19,9 @@ from matplotlib.patches import Polygon as PolygonPatch  # noqa: E402
 
 from osm_map_server.environment import Environment  # noqa: E402
 from osm_map_server.osm import read_osm  # noqa: E402
+
+if TYPE_CHECKING:
+    from osm_map_server.sail import SailEnvironment
 
 PAPER = "#f4f1ea"
 BUILDING, BUILDING_EDGE = "#d9d0c9", "#bfb4ab"
@@ -176,7 +179,7 @@ FLOOR_COLOURS = {"blue": "#3f6fd1", "brick": "#b0503a", "concrete": "#a7a7a7",
 WALL_MARKS = {"butterfly": "B", "fish": "F", "tower": "T"}
 
 
-def render_sail(env, out: str | Path, path_cells: Sequence[int] | None = None,
+def render_sail(env: SailEnvironment, out: str | Path, path_cells: Sequence[int] | None = None,
                 title: str | None = None) -> Path:
     """Draw a SAIL map: halls coloured by floor and lettered by wall picture, items, numbered
     positions, and optionally a planned pose path (an arrow per pose)."""
