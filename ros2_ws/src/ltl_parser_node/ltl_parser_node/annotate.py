@@ -761,6 +761,16 @@ def pattern_maps(random_maps: int = 40, seed: int = 0) -> list[LandmarkMap]:
 def main(argv: Sequence[str] | None = None) -> int:
     """ltl-annotate --env helsinki --n N --seed S --templates A|B --out DIR, or --patterns N,
     or --mix DIR:N [DIR:N ...]"""
+    parser = _argument_parser()
+    args = parser.parse_args(argv)
+    if args.mix is not None:
+        return _write_mix(args, parser)
+    if args.patterns is not None:
+        return _write_pattern_data(args, parser)
+    return _write_city_data(args, parser)
+
+
+def _argument_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="ltl-annotate", description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="helsinki", help="environment (registry name or file)")
     parser.add_argument("--n", type=int, default=300, help="trajectories to simulate")
@@ -793,42 +803,52 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="instead: the first N pattern instructions of each patterns folder "
                              "DIR, each folder's made-up maps renamed apart (DIR's name as "
                              "prefix), shuffled, to OUT (to replay old data beside new)")
-    args = parser.parse_args(argv)
-    if args.mix is not None:
-        if args.patterns is not None:
-            parser.error("--mix and --patterns each make OUT's patterns; give one")
-        try:
-            maps, examples = mix_patterns(args.mix, args.seed)
-        except ValueError as exc:
-            parser.error(str(exc))
-        write_patterns(maps, examples, args.out)
-        print(f"ltl-annotate: {len(examples)} pattern instructions over {len(maps)} maps from "
-              f"{len(args.mix)} folders -> {args.out / PATTERNS_FILE}")
-        return 0
+    return parser
+
+
+def _write_mix(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    """--mix: the pattern instructions of earlier folders, their maps renamed apart, to OUT."""
     if args.patterns is not None:
-        if args.patterns < 1 or args.pairs < 0:
-            parser.error("--patterns must be at least 1 and --pairs not negative")
-        if args.pairs and not args.pair_families:
-            parser.error("--pairs needs --pair-families")
-        if args.bare_share is not None and not 0.0 <= args.bare_share <= 1.0:
-            parser.error("--bare-share must be a probability, from 0 to 1")
-        maps = pattern_maps(args.random_maps, seed=args.seed)
-        try:
-            annotator = PatternAnnotator(maps, args.seed,
-                                         [f for f in args.focus.split(",") if f],
-                                         args.bare_share)
-            pairs = PatternAnnotator(maps, args.seed + 1000,
-                                     [f for f in args.pair_families.split(",") if f],
-                                     args.bare_share, focus_share=1.0, pairs_only=True)
-        except ValueError as exc:
-            parser.error(str(exc))
-        examples = annotator.examples(args.patterns)
-        said = {e.utterance for e in examples}
-        examples += [e for e in pairs.examples(args.pairs) if e.utterance not in said]
-        write_patterns(maps, examples, args.out)
-        print(f"ltl-annotate: {len(examples)} pattern instructions over {len(maps)} maps -> "
-              f"{args.out / PATTERNS_FILE}")
-        return 0
+        parser.error("--mix and --patterns each make OUT's patterns; give one")
+    try:
+        maps, examples = mix_patterns(args.mix, args.seed)
+    except ValueError as exc:
+        parser.error(str(exc))
+    write_patterns(maps, examples, args.out)
+    print(f"ltl-annotate: {len(examples)} pattern instructions over {len(maps)} maps from "
+          f"{len(args.mix)} folders -> {args.out / PATTERNS_FILE}")
+    return 0
+
+
+def _write_pattern_data(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    """--patterns: mission-pattern instructions over many maps, the general parser's data."""
+    if args.patterns < 1 or args.pairs < 0:
+        parser.error("--patterns must be at least 1 and --pairs not negative")
+    if args.pairs and not args.pair_families:
+        parser.error("--pairs needs --pair-families")
+    if args.bare_share is not None and not 0.0 <= args.bare_share <= 1.0:
+        parser.error("--bare-share must be a probability, from 0 to 1")
+    maps = pattern_maps(args.random_maps, seed=args.seed)
+    try:
+        annotator = PatternAnnotator(maps, args.seed,
+                                     [f for f in args.focus.split(",") if f],
+                                     args.bare_share)
+        pairs = PatternAnnotator(maps, args.seed + 1000,
+                                 [f for f in args.pair_families.split(",") if f],
+                                 args.bare_share, focus_share=1.0, pairs_only=True)
+    except ValueError as exc:
+        parser.error(str(exc))
+    examples = annotator.examples(args.patterns)
+    said = {e.utterance for e in examples}
+    examples += [e for e in pairs.examples(args.pairs) if e.utterance not in said]
+    write_patterns(maps, examples, args.out)
+    print(f"ltl-annotate: {len(examples)} pattern instructions over {len(maps)} maps -> "
+          f"{args.out / PATTERNS_FILE}")
+    return 0
+
+
+def _write_city_data(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    """The paper's format: one map's simulated trajectories, described by one template set."""
     if args.n < 1 or args.per_trajectory < 1:
         parser.error("--n and --per-trajectory must be at least 1")
     from osm_map_server.environment import MapError, load_environment
