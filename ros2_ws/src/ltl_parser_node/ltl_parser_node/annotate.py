@@ -814,10 +814,7 @@ def _write_mix(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int
         maps, examples = mix_patterns(args.mix, args.seed)
     except ValueError as exc:
         parser.error(str(exc))
-    write_patterns(maps, examples, args.out)
-    print(f"ltl-annotate: {len(examples)} pattern instructions over {len(maps)} maps from "
-          f"{len(args.mix)} folders -> {args.out / PATTERNS_FILE}")
-    return 0
+    return _save_patterns(maps, examples, args.out, f" from {len(args.mix)} folders")
 
 
 def _write_pattern_data(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
@@ -841,9 +838,15 @@ def _write_pattern_data(args: argparse.Namespace, parser: argparse.ArgumentParse
     examples = annotator.examples(args.patterns)
     said = {e.utterance for e in examples}
     examples += [e for e in pairs.examples(args.pairs) if e.utterance not in said]
-    write_patterns(maps, examples, args.out)
-    print(f"ltl-annotate: {len(examples)} pattern instructions over {len(maps)} maps -> "
-          f"{args.out / PATTERNS_FILE}")
+    return _save_patterns(maps, examples, args.out)
+
+
+def _save_patterns(maps: Sequence[LandmarkMap], examples: Sequence[PatternExample], out: Path,
+                   source: str = "") -> int:
+    """Write OUT's patterns and maps and say so in one line (``source``: where they came from)."""
+    write_patterns(maps, examples, out)
+    print(f"ltl-annotate: {len(examples)} pattern instructions over {len(maps)} maps{source} -> "
+          f"{out / PATTERNS_FILE}")
     return 0
 
 
