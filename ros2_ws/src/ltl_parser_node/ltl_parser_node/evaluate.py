@@ -475,6 +475,21 @@ def _run(args: argparse.Namespace) -> dict:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    ap = _argument_parser()
+    args = ap.parse_args(argv)
+    _check_arguments(ap, args)
+    torch.set_num_threads(1)  # one row at a time: extra threads only contend (2 shared cores)
+    try:
+        payload = _run(args)
+    except EvaluationError as exc:
+        print(f"ltl-eval: {exc}", file=sys.stderr)
+        return 2
+    if args.json is not None:
+        args.json.write_text(json.dumps(payload, indent=1) + "\n")
+    return 0
+
+
+def _argument_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="ltl-eval", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--landmarks", type=Path, help="the city's landmarks.json")
@@ -516,31 +531,27 @@ def main(argv: Sequence[str] | None = None) -> int:
                     help="put every row's prediction and error into the --json output (with "
                          "--patterns: each row's type, gold and top parse, lifted, and the "
                          "commonest wrong readings per type printed)")
-    args = ap.parse_args(argv)
+    return ap
+
+
+def _check_arguments(ap: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    """The combinations of options ltl-eval refuses (ap.error: usage and exit 2)."""
     if args.sail is not None and (args.model is None or args.all or args.landmarks or args.tsv
                                   or args.patterns or args.split == "train"):
         ap.error("--sail SAIL_DIR takes --model MODELS_DIR, --split dev (the folds' dev "
                  "paragraphs) and --unnamed-kinds only")
     if args.sail is None and args.unnamed_kinds is not None:
         ap.error("--unnamed-kinds is a SAIL execution setting: it takes --sail SAIL_DIR")
-    torch.set_num_threads(1)  # one row at a time: extra threads only contend (2 shared cores)
     if args.patterns is None and args.sail is None:
         if not (args.model or args.baseline or args.last_mention):
             ap.error("give --model, --baseline or --last-mention")
         if args.leave_one_out and (args.all is None or args.model is None):
             ap.error("--leave-one-out needs --all and --model")
         if args.all is None and (args.landmarks is None or args.tsv is None):
-            ap.error("give --landmarks and --tsv, or --all DATA_DIR, --patterns CSV or --sail SAIL_DIR")
+            ap.error("give --landmarks and --tsv, or --all DATA_DIR, --patterns CSV or "
+                     "--sail SAIL_DIR")
         if args.all is not None and (args.landmarks or args.tsv):
             ap.error("--all replaces --landmarks/--tsv")
-    try:
-        payload = _run(args)
-    except EvaluationError as exc:
-        print(f"ltl-eval: {exc}", file=sys.stderr)
-        return 2
-    if args.json is not None:
-        args.json.write_text(json.dumps(payload, indent=1) + "\n")
-    return 0
 
 
 if __name__ == "__main__":
