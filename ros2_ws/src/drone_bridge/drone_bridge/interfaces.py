@@ -71,7 +71,8 @@ from typing import Any
 from ltl_planner_node.interfaces import PATH_TOPIC  # noqa: F401 (the bridge's input topics)
 from ltl_planner_node.interfaces import RESULT_KEYS, STAMP_KEYS
 from ltl_planner_node.interfaces import RESULT_TOPIC as PLAN_RESULT_TOPIC  # noqa: F401
-from osm_map_server.interfaces import check_keys
+from osm_map_server.interfaces import (OPTIONAL_BOOL, OPTIONAL_FLOAT, OPTIONAL_INT,
+                                       OPTIONAL_STR, check_keys)
 from osm_map_server.safe_json import read_json, write_json
 
 FIX_TOPIC = "/drone/fix"
@@ -82,19 +83,17 @@ ABORT_SERVICE = "/drone/abort"
 RETURN_HOME_SERVICE = "/drone/return_home"
 FLY_INSTRUCTION_ACTION = "/fly_instruction"
 
-OPTIONAL_FLOAT = (float, type(None))
-OPTIONAL_BOOL = (bool, type(None))
 DRONE_STATUS_KEYS = {"link": str, "address": str, "system_id": int,
-                     "autopilot": (str, type(None)), "mode": str, "armed": OPTIONAL_BOOL,
+                     "autopilot": OPTIONAL_STR, "mode": str, "armed": OPTIONAL_BOOL,
                      "lat": OPTIONAL_FLOAT, "lon": OPTIONAL_FLOAT, "alt": OPTIONAL_FLOAT,
-                     "fix_type": int, "battery": (int, type(None)), "on_ground": OPTIONAL_BOOL,
+                     "fix_type": int, "battery": OPTIONAL_INT, "on_ground": OPTIONAL_BOOL,
                      "age": OPTIONAL_FLOAT, "reconnects": int, "reboots": int,
-                     "error": (str, type(None))}
-MISSION_STATUS_KEYS = {"id": (str, type(None)), "state": str,
-                       "current_item": (int, type(None)), "items_reached": list, "total": int,
+                     "error": OPTIONAL_STR}
+MISSION_STATUS_KEYS = {"id": OPTIONAL_STR, "state": str,
+                       "current_item": OPTIONAL_INT, "items_reached": list, "total": int,
                        "waypoints": int, "landmarks_reached": list,
-                       "lap": (int, type(None)), "laps": (int, type(None)), "done": bool,
-                       "error": (str, type(None)), "plan_file": (str, type(None)),
+                       "lap": OPTIONAL_INT, "laps": OPTIONAL_INT, "done": bool,
+                       "error": OPTIONAL_STR, "plan_file": OPTIONAL_STR,
                        "fence_items": int}
 LINK_STATES = ("connecting", "connected", "lost")
 ACTIVE_STATES = ("uploading", "starting", "flying", "link_lost")

@@ -23,7 +23,7 @@ from ltl_parser_node.patterns import readback
 from ltl_parser_node.semantics import equivalent, fly_alike, named_start
 from ltl_parser_node.text import LandmarkMatcher, cased_words, osa_distance, words
 from ltl_planner_node import ltl
-from osm_map_server.interfaces import check_keys
+from osm_map_server.interfaces import OPTIONAL_STR, check_keys
 from osm_map_server.safe_json import PayloadError, read_json, write_json
 
 if TYPE_CHECKING:
@@ -42,12 +42,11 @@ MAX_MESSAGE_CHARS = 64 * MAX_INSTRUCTION_CHARS
 MAX_ID_CHARS = 200
 DEFAULT_BEAM = 20
 
-_OPTIONAL_STR = (str, type(None))
 _OPTIONAL_NUMBER = (float, int, type(None))
 RESULT_KEYS: dict[str, type | tuple[type, ...]] = {
-    "id": str, "instruction": str, "postfix": _OPTIONAL_STR, "infix": _OPTIONAL_STR,
-    "score": _OPTIONAL_NUMBER, "nbest": list, "landmarks": list, "readback": _OPTIONAL_STR,
-    "ambiguous": bool, "alternatives": list, "dry_run": bool, "error": _OPTIONAL_STR,
+    "id": str, "instruction": str, "postfix": OPTIONAL_STR, "infix": OPTIONAL_STR,
+    "score": _OPTIONAL_NUMBER, "nbest": list, "landmarks": list, "readback": OPTIONAL_STR,
+    "ambiguous": bool, "alternatives": list, "dry_run": bool, "error": OPTIONAL_STR,
 }
 """Keys of /ltl/result: a parse has error None; an error result has postfix, infix, score and
 readback None, ambiguous false and empty nbest, landmarks and alternatives.

@@ -37,7 +37,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from osm_map_server.interfaces import check_keys
+from osm_map_server.interfaces import OPTIONAL_FLOAT, OPTIONAL_INT, OPTIONAL_STR, check_keys
 from osm_map_server.safe_json import read_json, write_json
 
 from . import ltl
@@ -50,20 +50,18 @@ MISSION_STATUS_TOPIC = "/mission/status"
 PATH_TOPIC = "/plan/path"
 RESULT_TOPIC = "/plan/result"
 
-_OPTIONAL_STR = (str, type(None))
-_OPTIONAL_INT = (int, type(None))
 RESULT_KEYS: dict[str, type | tuple[type, ...]] = {
-    "id": str, "postfix": str, "infix": _OPTIONAL_STR, "landmarks": list, "cells": list,
-    "cost": (float, type(None)), "start": _OPTIONAL_INT, "stamp": dict, "error": _OPTIONAL_STR,
-    "superseded": bool, "semantics": _OPTIONAL_STR, "cycle": list, "cycle_landmarks": list,
-    "cycle_cost": (float, type(None)), "optimal": bool,
+    "id": str, "postfix": str, "infix": OPTIONAL_STR, "landmarks": list, "cells": list,
+    "cost": OPTIONAL_FLOAT, "start": OPTIONAL_INT, "stamp": dict, "error": OPTIONAL_STR,
+    "superseded": bool, "semantics": OPTIONAL_STR, "cycle": list, "cycle_landmarks": list,
+    "cycle_cost": OPTIONAL_FLOAT, "optimal": bool,
 }
 SEMANTICS = (ltl.FINITE, ltl.INFINITE)
 STAMP_KEYS: dict[str, type] = {"sec": int, "nanosec": int}
 # The keys of the parser's /ltl/result that the planner reads (the parser documents them all).
-PARSE_RESULT_KEYS: dict[str, type | tuple[type, ...]] = {"id": str, "postfix": _OPTIONAL_STR}
+PARSE_RESULT_KEYS: dict[str, type | tuple[type, ...]] = {"id": str, "postfix": OPTIONAL_STR}
 # The keys of the bridge's /mission/status that the planner reads, and the states that end one.
-MISSION_STATUS_KEYS: dict[str, type | tuple[type, ...]] = {"id": _OPTIONAL_STR, "state": str}
+MISSION_STATUS_KEYS: dict[str, type | tuple[type, ...]] = {"id": OPTIONAL_STR, "state": str}
 MISSION_ENDED = ("done", "failed", "replaced", "aborted")
 
 

@@ -32,6 +32,12 @@ from osm_map_server.environment import (MAX_CELLS, Environment, Landmark, MapErr
                                         is_latlon)
 from osm_map_server.safe_json import PayloadError, read_json, write_json
 
+# The nullable kinds of `check_keys` (type(None) admits JSON null), for every package's keys.
+OPTIONAL_STR = (str, type(None))
+OPTIONAL_INT = (int, type(None))
+OPTIONAL_FLOAT = (float, type(None))
+OPTIONAL_BOOL = (bool, type(None))
+
 GRAPH_TOPIC = "/map/graph"
 MARKERS_TOPIC = "/map/markers"
 MAP_FRAME = "map"
@@ -41,12 +47,12 @@ LATCHED_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                          reliability=ReliabilityPolicy.RELIABLE)
 
 GRAPH_KEYS = {"schema": str, "name": str, "origin": dict, "home_cell": int, "region": list,
-              "source": (str, type(None)), "params": dict, "landmarks": list, "cells": list,
+              "source": OPTIONAL_STR, "params": dict, "landmarks": list, "cells": list,
               "edges": list}
 ORIGIN_KEYS = {"lat": float, "lon": float}
 LANDMARK_KEYS = {"name": str, "proposition": str, "lat": float, "lon": float, "cell": int,
-                 "aliases": list, "source_id": (int, type(None))}
-CELL_KEYS = {"id": int, "enu": list, "latlon": list, "props": list, "landmark": (str, type(None)),
+                 "aliases": list, "source_id": OPTIONAL_INT}
+CELL_KEYS = {"id": int, "enu": list, "latlon": list, "props": list, "landmark": OPTIONAL_STR,
              "polygon": list}
 MAX_GRAPH_CHARS = 512 * MAX_CELLS
 """Largest /map/graph accepted: a cell takes about 300 characters (polygon included)."""
