@@ -4,10 +4,10 @@
     .venv/bin/python bench/bench_map.py --case helsinki-5000
 
 Each case runs in its own interpreter so peak RSS is the case's own. "cold" is the first build
-in the process (includes reading the OSM file, untraced); "warm" the median of the next builds (the OSM
-extract is cached per process, the Voronoi graph is rebuilt). tracemalloc peak counts Python
-and numpy allocations during a second cold build (GEOS's own are not traced); RSS is the process's
-peak resident size, imports included.
+in the process (includes reading the OSM file, untraced); "warm" the median of the next builds
+(the OSM extract is cached per process, the Voronoi graph is rebuilt). tracemalloc peak counts
+Python and numpy allocations during a second cold build (GEOS's own are not traced); RSS is the
+process's peak resident size, imports included.
 """
 from __future__ import annotations
 

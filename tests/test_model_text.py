@@ -19,8 +19,8 @@ def mentioned(text: str) -> list[str]:
 
 
 def test_words_are_lower_case_ascii_without_apostrophes():
-    assert words("Café Toscanini's, Busch-Reisinger & 36th Street!") == ["cafe", "toscaninis", "busch",
-                                                           "reisinger", "&", "36th", "st"]
+    assert words("Café Toscanini's, Busch-Reisinger & 36th Street!") == [
+        "cafe", "toscaninis", "busch", "reisinger", "&", "36th", "st"]
 
 
 def test_exact_names_in_any_case_and_the_longest_name_wins():
@@ -76,7 +76,8 @@ def test_osa_distance_counts_a_transposition_as_one_edit():
 
 
 def test_abbreviations_and_ampersands_read_as_the_full_words():
-    matcher = LandmarkMatcher({"at_36th_st": ["36th St"], "at_noodles_company": ["Noodles & Company"]})
+    matcher = LandmarkMatcher({"at_36th_st": ["36th St"],
+                               "at_noodles_company": ["Noodles & Company"]})
     assert encode_text("from 36th Street go to Noodles and Company", matcher).mentioned == [
         "at_36th_st", "at_noodles_company"]
 

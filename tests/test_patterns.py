@@ -43,7 +43,8 @@ def trace(*states: str) -> list[set[str]]:
     (P.at_most(A, 1), [("a", "a", "-")], [("a", "-", "a")]),
     (P.exactly(A, 2), [("a", "-", "a"), ("a", "-", "a", "-")], [("a",), ("a", "-", "a", "-", "a")]),
     (P.past_avoidance(A, B), [("b", "a")], [("a", "b"), ("c",)]),
-    (P.future_avoidance(A, B), [("b", "a", "c"), ("b", "a")], [("a", "b"), ("ab",), ("a", "-", "b")]),
+    (P.future_avoidance(A, B), [("b", "a", "c"), ("b", "a")],
+     [("a", "b"), ("ab",), ("a", "-", "b")]),
     (P.delayed_reaction(A, B), [("a", "c", "b"), ("c",)], [("b", "a")]),
     (P.prompt_reaction(A, B), [("a", "b")], [("a", "c", "b")]),
     (P.bound_delay(A, B), [("a", "b", "-")], [("c", "b"), ("a", "c")]),
@@ -411,7 +412,8 @@ def test_but_is_said_with_avoidance_at_least_as_often_as_with_an_order() -> None
     assert 2 * len(avoiding) >= len(with_but), (len(avoiding), len(with_but))
 
 
-def test_breaking_trajectories_do_the_task_and_cross_the_avoided_place(constrained_examples) -> None:
+def test_breaking_trajectories_do_the_task_and_cross_the_avoided_place(
+        constrained_examples) -> None:
     for e, task, constraint in constrained_examples:
         avoided = {c[1][1] for c in (constraint[1:] if constraint[0] == "&" else (constraint,))}
         crossing = [t for t in e.negative if P.holds(task, t) and not P.holds(constraint, t)]

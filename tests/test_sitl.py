@@ -173,7 +173,8 @@ class Gcs:
         reply = "MISSION_ITEM_INT" if use_int else "MISSION_ITEM"
         while len(items) < count:
             seq = len(items)
-            request = self.mav.mission_request_int_send if use_int else self.mav.mission_request_send
+            request = (self.mav.mission_request_int_send if use_int
+                       else self.mav.mission_request_send)
             request(1, 1, seq)
             msg = self.recv(reply, timeout=1.0, condition=lambda m: m.seq == seq)
             if msg is not None:

@@ -1,1 +1,2 @@
-"""Plans to MAVLink missions over the mission protocol, vehicle telemetry to ROS, and a MAVLink 2 SITL quadrotor."""
+"""Plans to MAVLink missions over the mission protocol, vehicle telemetry to ROS, and a MAVLink 2
+SITL quadrotor."""

@@ -5,8 +5,9 @@ vehicle's own home, so we only send a placeholder), then NAV_TAKEOFF, one NAV_WA
 path point, and a final LAND or RTL. A looping mission (a patrol: the planner's lasso) flies its
 way in and one lap, the lap ending on a waypoint at the lap's first position, then a DO_JUMP to
 the lap's second waypoint repeated laps - 1 times (-1: forever), then the final LAND or RTL; so
-a lap ends at each arrival on that closing waypoint. Positions travel as MAV_FRAME_GLOBAL_RELATIVE_ALT_INT with
-latitude/longitude in degE7 integers, the precision the mission protocol's _INT messages carry.
+a lap ends at each arrival on that closing waypoint. Positions travel as
+MAV_FRAME_GLOBAL_RELATIVE_ALT_INT with latitude/longitude in degE7 integers, the precision the
+mission protocol's _INT messages carry.
 """
 from __future__ import annotations
 

@@ -68,7 +68,8 @@ class MissionServer:
                  max_items: int = 700, item_timeout: float = 0.25, upload_timeout: float = 8.0,
                  on_item: Callable[[int], None] | None = None, seq_offset: int = 0):
         if request_style not in REQUEST_STYLES:
-            raise ValueError(f"request style must be one of {REQUEST_STYLES}, not {request_style!r}")
+            raise ValueError(f"request style must be one of {REQUEST_STYLES}, "
+                             f"not {request_style!r}")
         self.mav = mav
         self.vehicle = vehicle
         self.request_style = request_style

@@ -20,7 +20,8 @@ CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
                 | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
                 | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
                 | mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2)
-FLIGHT_SW_VERSION = (4 << 24) | (5 << 16) | (0 << 8) | 255  # "4.5.0 official", as ArduPilot packs it
+# "4.5.0 official", as ArduPilot packs it
+FLIGHT_SW_VERSION = (4 << 24) | (5 << 16) | (0 << 8) | 255
 
 
 def default_periods(speedup: float) -> dict[int, float]:

@@ -490,8 +490,8 @@ class Vehicle:
         breaches = self.fence_breaches() if self.fence_enabled else []
         if breaches and not self._fence_breached and self.mode not in (Mode.RTL, Mode.LAND):
             action = FENCE_ACTIONS.get(self.params.fence_action)
-            self.say(mavlink.MAV_SEVERITY_CRITICAL,
-                     f"Fence breached: {', '.join(breaches)}, {action.name if action else 'report'}")
+            self.say(mavlink.MAV_SEVERITY_CRITICAL, f"Fence breached: {', '.join(breaches)}, "
+                     f"{action.name if action else 'report'}")
             if action is not None:
                 self._failsafe_to(action)
         self._fence_breached = bool(breaches)

@@ -279,7 +279,8 @@ class Seq2Seq(nn.Module):
         hidden = self.dropout(torch.tanh(self.hidden(torch.cat([control, context], dim=-1))))
         logits = self.output(hidden)
         emitted_positions = (emitted @ mentions).clamp(max=1.0)  # S+(T,)
-        pointer = self.pointer_query(hidden) @ encoder_states.T + self.emitted_bonus * emitted_positions
+        pointer = (self.pointer_query(hidden) @ encoder_states.T
+                   + self.emitted_bonus * emitted_positions)
         masked = pointer.unsqueeze(-2) + (mentions - 1.0) * 1e4  # S+(P, T); only real mentions
         copy = torch.logsumexp(masked, dim=-1)
         copy = torch.where(mentions.sum(-1) > 0, copy, self.unmentioned_score.expand_as(copy))

@@ -123,7 +123,8 @@ _PASSIVE_AVOID = tuple(f"{be} {what}" for be in ("must be", "should be", "is to 
                                                   "has to be", "have to be", "needs to be",
                                                   "need to be", "is", "are", "will be")
                        for what in ("avoided", "off limits", "forbidden", "prohibited",
-                                    "banned", "out of bounds", "not allowed", "avoided at all times",
+                                    "banned", "out of bounds", "not allowed",
+                                    "avoided at all times",
                                     "never visited", "not visited", "never entered",
                                     "not entered")) + tuple(
     f"{modal} {neg} be {verb}" for modal in ("must", "should", "can", "may", "will", "is to")
@@ -145,7 +146,8 @@ _CANONICAL: dict[str, str] = {
                             "reached", "arrive at", "arrives at", "arriving at", "arrive in",
                             "get to", "gets to", "getting to", "make it to", "stop by",
                             "drop by", "swing by", "call at", "check out", "go see",
-                            "tour", "explore", "inspect", "pay a visit to", "go visit", "go and visit",
+                            "tour", "explore", "inspect", "pay a visit to", "go visit",
+                            "go and visit",
                             "stop in at", "pop by", "drop in at", "a visit to", "visit to")},
     **{p: "then" for p in ("and then", "after that", "afterwards", "afterward", "after this",
                            "subsequently", "thereafter", "later on", "and later", "once done",

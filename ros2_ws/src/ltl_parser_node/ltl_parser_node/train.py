@@ -429,7 +429,8 @@ class Trainer:
             self.history.append(stats)
             if self.best is None or self.selection_key(dev) > self.selection_key(self.best):
                 self.best = {**dev, "epoch": self.epoch}
-                self.best_state = {k: v.clone() for k, v in self.parser.network.state_dict().items()}
+                self.best_state = {k: v.clone()
+                                   for k, v in self.parser.network.state_dict().items()}
             if self.config.keep_epochs and self.group.lead:
                 self.parser.save(out / EPOCHS_DIR / f"e{self.epoch}")
             if self.group.lead:

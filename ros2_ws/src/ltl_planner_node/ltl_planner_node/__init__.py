@@ -1,1 +1,2 @@
-"""The LTL formula language (postfix/infix, progression, finite-trace semantics, decoding grammar) and product-graph planning."""
+"""The LTL formula language (postfix/infix, progression, finite-trace semantics, decoding grammar)
+and product-graph planning."""

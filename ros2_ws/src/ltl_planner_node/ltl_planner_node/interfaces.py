@@ -2,8 +2,9 @@
 
 Subscribed: `/ltl/task` (std_msgs/String, postfix LTL), `/ltl/result` (the parser's JSON, for the
 instruction id of a postfix), `/map/graph` (latched; topic, QoS and JSON in
-osm_map_server.interfaces), `/drone/fix` (sensor_msgs/NavSatFix: the start cell), `/mission/status` (the bridge's JSON: a plan whose
-mission ended is no longer being flown, so a newer plan does not supersede it).
+osm_map_server.interfaces), `/drone/fix` (sensor_msgs/NavSatFix: the start cell),
+`/mission/status` (the bridge's JSON: a plan whose mission ended is no longer being flown, so a
+newer plan does not supersede it).
 
 Published: `/plan/path` (nav_msgs/Path, frame "map", ENU metres, one pose per cell centre of the
 plan; for a lasso the prefix `cells`, then the lap `cycle[1:]`, then `cycle[0]` again: the poses

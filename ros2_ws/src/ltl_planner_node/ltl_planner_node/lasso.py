@@ -182,7 +182,8 @@ def label_keys(labels: Iterable[frozenset[str]], first: frozenset[str] | None) -
 
 # --------------------------------------------------------------------------- the search
 
-AUTOMATA_KEPT = 8  # tasks whose automata are kept between plans (a task re-planned from a new start)
+# Tasks whose automata are kept between plans (a task re-planned from a new start).
+AUTOMATA_KEPT = 8
 _AUTOMATA: dict[ltl.Formula, "_Automaton"] = {}
 
 

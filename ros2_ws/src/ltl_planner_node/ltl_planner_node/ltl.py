@@ -1121,7 +1121,8 @@ def _trigger(f: Formula) -> tuple[list[Formula], list[Formula]] | None:
 
 
 def _conj_as_written(parts: Sequence[Formula]) -> Formula:
-    """The binary left-nested conjunction of parts, as a parsed postfix has it (one part: itself)."""
+    """The binary left-nested conjunction of parts, as a parsed postfix has it (one part:
+    itself)."""
     f = parts[0]
     for part in parts[1:]:
         f = ("&", f, part)

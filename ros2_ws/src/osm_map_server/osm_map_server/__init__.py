@@ -1,1 +1,2 @@
-"""OpenStreetMap environments: landmarks, Voronoi cell graph, geodesy, trajectory simulation, map rendering."""
+"""OpenStreetMap environments: landmarks, Voronoi cell graph, geodesy, trajectory simulation, map
+rendering."""
