@@ -2,7 +2,6 @@
 real UDP MAVLink to the SITL), and instructions published on /instruction get flown."""
 from __future__ import annotations
 
-import os
 import sys
 import time
 from pathlib import Path

@@ -102,4 +102,4 @@ def test_confirm_flies_only_on_yes(prc_graph, prc, tmp_path) -> None:
     assert "read back" in declined.output()
     flown = send("y\n")
     assert flown.popen.returncode == 0, flown.output()
-    assert f"landmarks reached: " in flown.output() and goal.name in flown.output()
+    assert "landmarks reached: " in flown.output() and goal.name in flown.output()
