@@ -71,7 +71,7 @@ class _Printer:
     def __init__(self, as_json: bool):
         self.as_json = as_json
 
-    def __call__(self, event: str, line: str, **fields) -> None:
+    def __call__(self, event: str, line: str, **fields: object) -> None:
         if self.as_json:
             print(json.dumps({"event": event, **fields}), flush=True)
         else:
