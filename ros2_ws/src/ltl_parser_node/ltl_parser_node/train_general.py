@@ -53,8 +53,8 @@ from ltl_parser_node.model import GENERAL_CONFIG, ModelConfig, SemanticParser, V
 from ltl_parser_node.parallel import SOLO, Group, launch, stratified_order
 from ltl_parser_node.patterns import holds, proposals as pattern_proposals
 from ltl_parser_node.text import LandmarkMatcher, encode_text
-from ltl_parser_node.train import CHECKPOINT_FILE, DEFAULT_SIGNALS, CityTask, Rewarder, \
-    TrainConfig, Trainer, proposals, run_training, seed_everything
+from ltl_parser_node.train import CHECKPOINT_FILE, DEFAULT_SIGNALS, CachedReward, CityTask, \
+    Rewarder, TrainConfig, Trainer, proposals, run_training, seed_everything
 from ltl_planner_node import ltl
 from osm_map_server.environment import load_environment
 
@@ -100,6 +100,13 @@ def pattern_reward(example: PatternExample, postfix: str, mentioned: set[str]) -
     simplest = len(ltl.to_postfix(ltl.simplify(formula)).split())
     return BREAKING_ACCEPTED ** wrong * 0.5 ** (len(mentioned - ltl.propositions(formula))
                                                 + max(0, len(postfix.split()) - simplest))
+
+
+class PatternRewarder(CachedReward):
+    """`pattern_reward`, cached per (row index, formula) like the city rows' `Rewarder`."""
+
+    def _reward(self, example: PatternExample, postfix: str, mentioned: set[str]) -> float:
+        return pattern_reward(example, postfix, mentioned)
 
 
 def fine_tuned(init: SemanticParser, info: dict) -> SemanticParser:
@@ -156,7 +163,7 @@ class GeneralTrainer(Trainer):
                          else sorted(set(pattern_proposals(inp.text.mentioned[:SLOTS], max_tokens)
                                          + proposals(inp.text.mentioned[:SLOTS], max_tokens)))
                          for r, inp in zip(self.train, self.inputs)]
-        self._pattern_cache: dict[tuple[int, str], float] = {}
+        self.pattern_rewarder = PatternRewarder()
         self._start_loop()
 
     def _matcher(self, row: Row) -> LandmarkMatcher:
@@ -167,10 +174,7 @@ class GeneralTrainer(Trainer):
         row = self.train[index]
         if row.city is not None:
             return self.rewarders[row.city](index, row.example, postfix, self.mentioned[index])
-        key = (index, postfix)
-        if key not in self._pattern_cache:
-            self._pattern_cache[key] = pattern_reward(row.example, postfix, self.mentioned[index])
-        return self._pattern_cache[key]
+        return self.pattern_rewarder(index, row.example, postfix, self.mentioned[index])
 
     def targets(self, index: int) -> dict[str, float]:
         row = self.train[index]
