@@ -25,11 +25,14 @@ import re
 import sys
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Sequence
+from typing import TYPE_CHECKING, Sequence
 
 from ltl_planner_node import ltl
 from ltl_parser_node import grammar, patterns
 from ltl_parser_node.data import TSV_COLUMNS
+
+if TYPE_CHECKING:
+    from osm_map_server.environment import Environment
 
 UTTERANCES_PER_TRAJECTORY = 3
 
@@ -49,11 +52,6 @@ class TemplateSet:
     avoids_after: tuple[str, ...]   # an avoid clause appended at the end
     closers: tuple[str, ...]        # filler and punctuation that close it
     heading: str                    # how a compass direction is said: "{d} "
-
-    def all_templates(self) -> frozenset[str]:
-        return frozenset(self.openers + self.starts + self.firsts + self.thens + self.reversals
-                         + self.avoids_before + self.avoids_after + self.closers
-                         + (self.heading,)) - {""}
 
 
 TEMPLATES: dict[str, TemplateSet] = {
@@ -293,7 +291,7 @@ def typo(rng: random.Random, name: str) -> str:
 
 # --------------------------------------------------------------------------- annotating an env
 
-def annotate(env, n: int, seed: int, templates: str,
+def annotate(env: Environment, n: int, seed: int, templates: str,
              per_trajectory: int = UTTERANCES_PER_TRAJECTORY) -> list[Annotation]:
     """Describe ``n`` simulated trajectories of an Environment with one template set."""
     from osm_map_server.trajectories import simulate
@@ -330,7 +328,7 @@ def _nearest_off_path(path: Sequence[str],
     return sorted((name for name in positions if name not in path), key=distance)
 
 
-def write_dataset(env, annotations: Sequence[Annotation], out: Path) -> None:
+def write_dataset(env: Environment, annotations: Sequence[Annotation], out: Path) -> None:
     """landmarks.json, train.tsv and paths.json in the paper's format (ids = landmark index)."""
     out.mkdir(parents=True, exist_ok=True)
     ids = {lm.name: i for i, lm in enumerate(env.landmarks)}
@@ -370,7 +368,7 @@ class LandmarkMap:
         return {p: list(v) for p, v in self.variants.items()}
 
     @classmethod
-    def from_environment(cls, env) -> "LandmarkMap":
+    def from_environment(cls, env: Environment) -> LandmarkMap:
         return cls(env.name, {lm.proposition: spoken_names(lm.name, lm.aliases)
                               for lm in env.landmarks})
 
@@ -763,6 +761,16 @@ def pattern_maps(random_maps: int = 40, seed: int = 0) -> list[LandmarkMap]:
 def main(argv: Sequence[str] | None = None) -> int:
     """ltl-annotate --env helsinki --n N --seed S --templates A|B --out DIR, or --patterns N,
     or --mix DIR:N [DIR:N ...]"""
+    parser = _argument_parser()
+    args = parser.parse_args(argv)
+    if args.mix is not None:
+        return _write_mix(args, parser)
+    if args.patterns is not None:
+        return _write_pattern_data(args, parser)
+    return _write_city_data(args, parser)
+
+
+def _argument_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="ltl-annotate", description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="helsinki", help="environment (registry name or file)")
     parser.add_argument("--n", type=int, default=300, help="trajectories to simulate")
@@ -795,42 +803,55 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="instead: the first N pattern instructions of each patterns folder "
                              "DIR, each folder's made-up maps renamed apart (DIR's name as "
                              "prefix), shuffled, to OUT (to replay old data beside new)")
-    args = parser.parse_args(argv)
-    if args.mix is not None:
-        if args.patterns is not None:
-            parser.error("--mix and --patterns each make OUT's patterns; give one")
-        try:
-            maps, examples = mix_patterns(args.mix, args.seed)
-        except ValueError as exc:
-            parser.error(str(exc))
-        write_patterns(maps, examples, args.out)
-        print(f"ltl-annotate: {len(examples)} pattern instructions over {len(maps)} maps from "
-              f"{len(args.mix)} folders -> {args.out / PATTERNS_FILE}")
-        return 0
+    return parser
+
+
+def _write_mix(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    """--mix: the pattern instructions of earlier folders, their maps renamed apart, to OUT."""
     if args.patterns is not None:
-        if args.patterns < 1 or args.pairs < 0:
-            parser.error("--patterns must be at least 1 and --pairs not negative")
-        if args.pairs and not args.pair_families:
-            parser.error("--pairs needs --pair-families")
-        if args.bare_share is not None and not 0.0 <= args.bare_share <= 1.0:
-            parser.error("--bare-share must be a probability, from 0 to 1")
-        maps = pattern_maps(args.random_maps, seed=args.seed)
-        try:
-            annotator = PatternAnnotator(maps, args.seed,
-                                         [f for f in args.focus.split(",") if f],
-                                         args.bare_share)
-            pairs = PatternAnnotator(maps, args.seed + 1000,
-                                     [f for f in args.pair_families.split(",") if f],
-                                     args.bare_share, focus_share=1.0, pairs_only=True)
-        except ValueError as exc:
-            parser.error(str(exc))
-        examples = annotator.examples(args.patterns)
-        said = {e.utterance for e in examples}
-        examples += [e for e in pairs.examples(args.pairs) if e.utterance not in said]
-        write_patterns(maps, examples, args.out)
-        print(f"ltl-annotate: {len(examples)} pattern instructions over {len(maps)} maps -> "
-              f"{args.out / PATTERNS_FILE}")
-        return 0
+        parser.error("--mix and --patterns each make OUT's patterns; give one")
+    try:
+        maps, examples = mix_patterns(args.mix, args.seed)
+    except ValueError as exc:
+        parser.error(str(exc))
+    return _save_patterns(maps, examples, args.out, f" from {len(args.mix)} folders")
+
+
+def _write_pattern_data(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    """--patterns: mission-pattern instructions over many maps, the general parser's data."""
+    if args.patterns < 1 or args.pairs < 0:
+        parser.error("--patterns must be at least 1 and --pairs not negative")
+    if args.pairs and not args.pair_families:
+        parser.error("--pairs needs --pair-families")
+    if args.bare_share is not None and not 0.0 <= args.bare_share <= 1.0:
+        parser.error("--bare-share must be a probability, from 0 to 1")
+    maps = pattern_maps(args.random_maps, seed=args.seed)
+    try:
+        annotator = PatternAnnotator(maps, args.seed,
+                                     [f for f in args.focus.split(",") if f],
+                                     args.bare_share)
+        pairs = PatternAnnotator(maps, args.seed + 1000,
+                                 [f for f in args.pair_families.split(",") if f],
+                                 args.bare_share, focus_share=1.0, pairs_only=True)
+    except ValueError as exc:
+        parser.error(str(exc))
+    examples = annotator.examples(args.patterns)
+    said = {e.utterance for e in examples}
+    examples += [e for e in pairs.examples(args.pairs) if e.utterance not in said]
+    return _save_patterns(maps, examples, args.out)
+
+
+def _save_patterns(maps: Sequence[LandmarkMap], examples: Sequence[PatternExample], out: Path,
+                   source: str = "") -> int:
+    """Write OUT's patterns and maps and say so in one line (``source``: where they came from)."""
+    write_patterns(maps, examples, out)
+    print(f"ltl-annotate: {len(examples)} pattern instructions over {len(maps)} maps{source} -> "
+          f"{out / PATTERNS_FILE}")
+    return 0
+
+
+def _write_city_data(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+    """The paper's format: one map's simulated trajectories, described by one template set."""
     if args.n < 1 or args.per_trajectory < 1:
         parser.error("--n and --per-trajectory must be at least 1")
     from osm_map_server.environment import MapError, load_environment

@@ -17,14 +17,17 @@ import time
 import unicodedata
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Mapping, Protocol, Sequence
+from typing import TYPE_CHECKING, Mapping, Protocol, Sequence
 
 from ltl_parser_node.patterns import readback
 from ltl_parser_node.semantics import equivalent, fly_alike, named_start
 from ltl_parser_node.text import LandmarkMatcher, cased_words, osa_distance, words
 from ltl_planner_node import ltl
-from osm_map_server.interfaces import check_keys
+from osm_map_server.interfaces import OPTIONAL_STR, check_keys
 from osm_map_server.safe_json import PayloadError, read_json, write_json
+
+if TYPE_CHECKING:
+    from osm_map_server.environment import Environment
 
 GENERAL_MODEL = "general"
 """models/general: the parser for every map without a model of its own."""
@@ -39,12 +42,11 @@ MAX_MESSAGE_CHARS = 64 * MAX_INSTRUCTION_CHARS
 MAX_ID_CHARS = 200
 DEFAULT_BEAM = 20
 
-_OPTIONAL_STR = (str, type(None))
 _OPTIONAL_NUMBER = (float, int, type(None))
 RESULT_KEYS: dict[str, type | tuple[type, ...]] = {
-    "id": str, "instruction": str, "postfix": _OPTIONAL_STR, "infix": _OPTIONAL_STR,
-    "score": _OPTIONAL_NUMBER, "nbest": list, "landmarks": list, "readback": _OPTIONAL_STR,
-    "ambiguous": bool, "alternatives": list, "dry_run": bool, "error": _OPTIONAL_STR,
+    "id": str, "instruction": str, "postfix": OPTIONAL_STR, "infix": OPTIONAL_STR,
+    "score": _OPTIONAL_NUMBER, "nbest": list, "landmarks": list, "readback": OPTIONAL_STR,
+    "ambiguous": bool, "alternatives": list, "dry_run": bool, "error": OPTIONAL_STR,
 }
 """Keys of /ltl/result: a parse has error None; an error result has postfix, infix, score and
 readback None, ambiguous false and empty nbest, landmarks and alternatives.
@@ -302,7 +304,7 @@ def check_text(text: str, max_chars: int = MAX_INSTRUCTION_CHARS) -> str:
 
 # --------------------------------------------------------------------------- landmark mentions
 
-def environment_landmarks(environment) -> dict[str, list[str]]:
+def environment_landmarks(environment: Environment) -> dict[str, list[str]]:
     """{proposition: [name, alias, ...]} of an osm_map_server Environment."""
     return {lm.proposition: [lm.name, *lm.aliases] for lm in environment.landmarks}
 
@@ -438,8 +440,9 @@ class InstructionService:
         return cls(None, {}, load_error=reason)
 
     @classmethod
-    def load(cls, model_dir: Path, environment=None, *, beam: int = DEFAULT_BEAM,
-             max_chars: int = MAX_INSTRUCTION_CHARS) -> "InstructionService":
+    def load(cls, model_dir: Path, environment: Environment | None = None, *,
+             beam: int = DEFAULT_BEAM, max_chars: int = MAX_INSTRUCTION_CHARS
+             ) -> InstructionService:
         """Load the model in ``model_dir``; a failure is kept as the error every answer gives.
 
         ``environment`` (an osm_map_server Environment) supplies landmark names and aliases

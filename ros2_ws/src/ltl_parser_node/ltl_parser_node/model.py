@@ -12,7 +12,7 @@ Propositions get a pointer term besides: the attention score of the mentions of 
 learnt in one instruction is read in any other; a landmark never mentioned gets one learned score.
 Because the decoder sees only a window, all steps of a known sequence are scored in parallel.
 
-Decoding is type-constrained with `ltl.allowed_kinds` / `ltl.push`: a token is allowed only when
+Decoding is type-constrained (`ltl.allowed_kinds`, `ltl.DEPTH_CHANGE`): a token is allowed only when
 the prefix can still be completed into one formula within the budget, and <eos> only when the
 prefix is one formula. Every output is therefore well formed. The grammar also leaves out every
 binary operator that would make a node saying no more than one of its operands (`ltl.redundant`
@@ -47,7 +47,7 @@ from ltl_parser_node.text import LANDMARK_TOKEN, TEXT_FORMS, EncodedText, Landma
 from ltl_parser_node.weights import ModelFileError, checked_sizes, load_network, read_model_json
 
 PAD, UNK = "<pad>", "<unk>"
-EOS, BOS = "<eos>", "<s>"
+EOS = "<eos>"
 OPERATOR_TOKENS = ("!", "F", "G", "&", "|", "U")
 """Default output operators: all of ltl.OPERATORS but X. The reward trace has one state per
 landmark while a flown path has one per cell, so "next" means different things in training and
@@ -279,7 +279,8 @@ class Seq2Seq(nn.Module):
         hidden = self.dropout(torch.tanh(self.hidden(torch.cat([control, context], dim=-1))))
         logits = self.output(hidden)
         emitted_positions = (emitted @ mentions).clamp(max=1.0)  # S+(T,)
-        pointer = self.pointer_query(hidden) @ encoder_states.T + self.emitted_bonus * emitted_positions
+        pointer = (self.pointer_query(hidden) @ encoder_states.T
+                   + self.emitted_bonus * emitted_positions)
         masked = pointer.unsqueeze(-2) + (mentions - 1.0) * 1e4  # S+(P, T); only real mentions
         copy = torch.logsumexp(masked, dim=-1)
         copy = torch.where(mentions.sum(-1) > 0, copy, self.unmentioned_score.expand_as(copy))
@@ -380,8 +381,7 @@ class SemanticParser:
         kinds = [None if t == EOS else ltl.OPERAND if i >= first else ltl.token_kind(t)
                  for i, t in enumerate(vocab.outputs)]
         self._kinds = kinds
-        self._change = [0 if k is None else {ltl.OPERAND: 1, ltl.UNARY_OP: 0, ltl.BINARY_OP: -1}[k]
-                        for k in kinds]
+        self._change = [0 if k is None else ltl.DEPTH_CHANGE[k] for k in kinds]
         self._binary = [(i, t) for i, (t, k) in enumerate(zip(vocab.outputs, kinds))
                         if k == ltl.BINARY_OP]
         self._allowed = lru_cache(maxsize=None)(self._allowed_uncached)
@@ -771,8 +771,3 @@ def _select(scores: np.ndarray, k: int, epsilon: float,
         chosen.append(pick)
         taken.add(pick)
     return chosen
-
-
-def count_parameters(module: nn.Module) -> int:
-    return sum(p.numel() for p in module.parameters())
-

@@ -35,10 +35,7 @@ the dev paragraphs:
 from __future__ import annotations
 
 import itertools
-import json
 import math
-import re
-import sys
 import time
 from dataclasses import asdict, dataclass
 from functools import cached_property
@@ -47,7 +44,6 @@ from typing import Callable, Sequence
 
 import numpy as np
 import torch
-from tqdm import tqdm
 
 from ltl_planner_node import ltl
 from ltl_planner_node.planner import PlanningError, plan, plan_ends
@@ -56,7 +52,7 @@ from ltl_parser_node.model import Candidate, EncodedInput, Ensemble, ModelConfig
     Vocabulary
 from ltl_parser_node.sail_data import MAP_NAMES, Instruction, Paragraph, SailData, load_map_data
 from ltl_parser_node.text import words
-from ltl_parser_node.train import METRICS_FILE, TrainConfig, Trainer, fit_and_save, \
+from ltl_parser_node.train import CachedReward, TrainConfig, Trainer, fit_and_save, \
     seed_everything
 from osm_map_server.sail import HEADINGS, ITEM_NAMES, MAX_STEPS, NUMBER_WORDS, \
     RELATIVE_HEADINGS, Pose, SailEnvironment, item_names, spoken_names
@@ -190,26 +186,16 @@ def intersections(poses: Sequence[Pose]) -> list[tuple[int, int]]:
 
 # --------------------------------------------------------------------------- training
 
-class SailRewarder:
+class SailRewarder(CachedReward):
     """Reward of a formula for a sentence: the trace satisfies it and its plan ends at the
     follower's end pose; cached per (example, formula)."""
 
     def __init__(self, walkers: dict[str, Walker], named: frozenset[str]):
+        super().__init__()
         self.walkers = walkers
         self.named = named
-        self._cache: dict[tuple[int, str], float] = {}
 
-    def __call__(self, index: int, example: SailExample, postfix: str,
-                 mentioned: set[str]) -> float:
-        key = (index, postfix)
-        if key not in self._cache:
-            try:
-                self._cache[key] = self.reward(example, postfix, mentioned)
-            except ltl.ProgressionTooLarge:  # too large to check on the trace: rejected
-                self._cache[key] = 0.0
-        return self._cache[key]
-
-    def reward(self, example: SailExample, postfix: str, mentioned: set[str]) -> float:
+    def _reward(self, example: SailExample, postfix: str, mentioned: set[str]) -> float:
         """0 unless the trace satisfies the formula, its plan ends at the follower's end pose and
         every named proposition it uses (a numbered position, an item here) is one the sentence
         names."""
@@ -407,11 +393,7 @@ class SailTrainer(Trainer):
         self.mentioned = [set(inp.text.mentioned) for inp in self.inputs]
         self.proposed = [proposals(ex.instruction, walkers[ex.map_name].labels(ex.instruction),
                                    self.parser.config.max_tokens) for ex in train]
-        self.memory: dict[int, dict[str, float]] = {}
-        self.epoch = 0
-        self.history: list[dict] = []
-        self.best: dict | None = None
-        self.best_state: dict | None = None
+        self._start_loop()
         maps = [w.env.sail for w in walkers.values()]
         self.kinds = {"floor": sorted({f for m in maps for f in m.floors}),
                       "wall": sorted({w for m in maps for w in m.walls}),
@@ -446,14 +428,10 @@ class SailTrainer(Trainer):
         return (dev["pose_accuracy"], dev["goal_accuracy"], dev["reward"])
 
     def save_model(self, out: Path, seconds: float) -> None:
-        if self.best_state is not None:
-            self.parser.network.load_state_dict(self.best_state)
-        self.parser.save(out)
         metrics = {**self.parser.info, "train_sentences": len(self.train),
                    "dev_sentences": len(self.dev), "dev_fraction": DEV_FRACTION,
-                   "dev": self.best, "train_seconds": round(seconds, 1),
-                   "train_config": asdict(self.config), "history": self.history}
-        (out / METRICS_FILE).write_text(json.dumps(metrics, indent=1) + "\n")
+                   "dev": self.best, "train_seconds": round(seconds, 1)}
+        self._write_best(out, metrics)
 
 
 def train_fold(data_dir: Path, test_map: str, out: Path, config: TrainConfig,
@@ -532,7 +510,7 @@ class Execution:
     temperature: float = 1.0
     unnamed_kinds: tuple[str, ...] = ()  # `NAMING_KINDS` a formula too must name only as said
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if min(self.formulas, self.ends, self.beam) < 1 or not 0 <= self.cost_weight < math.inf:
             raise ValueError(f"{self}: formulas, ends and beam must be at least 1 and "
                              "cost_weight a finite number >= 0")
@@ -692,13 +670,6 @@ class Follower:
         end = execution.end_of(execution.agreed([(r.poses[-1], r.score(execution))
                                                  for r in votes.values()]))
         return next(r for r in readings if execution.end_of(r.poses[-1]) == end)
-
-
-def execute(parser: SemanticParser | Ensemble, walker: Walker, start: Pose, text: str,
-            execution: Execution = SENTENCE_BY_SENTENCE
-            ) -> tuple[str | None, list[Pose] | None, str | None]:
-    """(postfix, planned poses, error) of one sentence from `start` (`Follower.sentence`)."""
-    return Follower(parser, walker).sentence(start, text, execution)
 
 
 def is_temporal(text: str) -> bool:

@@ -37,7 +37,7 @@ import sys
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 import torch
@@ -120,19 +120,14 @@ class CityTask:
         return self.env.landmark(example.trajectory[0]).cell
 
 
-class Rewarder:
-    """Reward of a formula for an example under the chosen weak signals, cached."""
+class CachedReward:
+    """A reward of a formula for a training example, cached per (example index, formula): beam
+    search proposes the same formulas epoch after epoch. Subclasses compute it in `_reward`."""
 
-    def __init__(self, task: CityTask, signals: Sequence[str]):
-        unknown = set(signals) - set(SIGNALS)
-        if unknown:
-            raise ValueError(f"unknown signal(s) {sorted(unknown)}; known: {', '.join(SIGNALS)}")
-        self.task = task
-        self.signals = frozenset(signals)
+    def __init__(self) -> None:
         self._cache: dict[tuple[int, str], float] = {}
-        self._plans: dict[tuple[int, str], list[str] | None] = {}
 
-    def __call__(self, index: int, example: Example, postfix: str, mentioned: set[str]) -> float:
+    def __call__(self, index: int, example: Any, postfix: str, mentioned: set[str]) -> float:
         key = (index, postfix)
         if key not in self._cache:
             try:
@@ -140,6 +135,22 @@ class Rewarder:
             except ltl.ProgressionTooLarge:  # too large to check on the trace: rejected
                 self._cache[key] = 0.0
         return self._cache[key]
+
+    def _reward(self, example: Any, postfix: str, mentioned: set[str]) -> float:
+        raise NotImplementedError
+
+
+class Rewarder(CachedReward):
+    """Reward of a formula for an example under the chosen weak signals, cached."""
+
+    def __init__(self, task: CityTask, signals: Sequence[str]):
+        unknown = set(signals) - set(SIGNALS)
+        if unknown:
+            raise ValueError(f"unknown signal(s) {sorted(unknown)}; known: {', '.join(SIGNALS)}")
+        super().__init__()
+        self.task = task
+        self.signals = frozenset(signals)
+        self._plans: dict[tuple[int, str], list[str] | None] = {}
 
     def planned_landmarks(self, start: int, postfix: str) -> list[str] | None:
         """Landmark names along the planner's path for the formula (None: no plan), cached."""
@@ -248,6 +259,11 @@ class Trainer:
         self.mentioned = [set(inp.text.mentioned) for inp in self.inputs]
         self.proposed = [proposals(inp.text.mentioned, self.parser.config.max_tokens)
                          for inp in self.inputs]
+        self._start_loop()
+
+    def _start_loop(self) -> None:
+        """What the training loop grows and a checkpoint keeps besides the weights and the
+        optimizer: the remembered rewards, the epoch count, the history, the best epoch."""
         self.memory: dict[int, dict[str, float]] = {}
         self.epoch = 0
         self.history: list[dict] = []
@@ -413,7 +429,8 @@ class Trainer:
             self.history.append(stats)
             if self.best is None or self.selection_key(dev) > self.selection_key(self.best):
                 self.best = {**dev, "epoch": self.epoch}
-                self.best_state = {k: v.clone() for k, v in self.parser.network.state_dict().items()}
+                self.best_state = {k: v.clone()
+                                   for k, v in self.parser.network.state_dict().items()}
             if self.config.keep_epochs and self.group.lead:
                 self.parser.save(out / EPOCHS_DIR / f"e{self.epoch}")
             if self.group.lead:
@@ -461,14 +478,19 @@ class Trainer:
         self.best, self.best_state = state["best"], state["best_state"]
 
     def save_model(self, out: Path, seconds: float) -> None:
-        if self.best_state is not None:
-            self.parser.network.load_state_dict(self.best_state)
-        self.parser.save(out)
         metrics = {"city": self.task.data.city, "split": "dev",
                    "dev_fraction": DEV_FRACTION, "dev_seed": DEV_SEED,
                    "train_examples": len(self.train), "dev_examples": len(self.dev),
-                   "dev": self.best, "train_seconds": round(seconds, 1),
-                   "train_config": asdict(self.config), "history": self.history}
+                   "dev": self.best, "train_seconds": round(seconds, 1)}
+        self._write_best(out, metrics)
+
+    def _write_best(self, out: Path, metrics: dict) -> None:
+        """The best epoch's weights (the last epoch's when none was kept) and metrics.json:
+        ``metrics``, then the training config and the history."""
+        if self.best_state is not None:
+            self.parser.network.load_state_dict(self.best_state)
+        self.parser.save(out)
+        metrics = {**metrics, "train_config": asdict(self.config), "history": self.history}
         (out / METRICS_FILE).write_text(json.dumps(metrics, indent=1) + "\n")
 
 

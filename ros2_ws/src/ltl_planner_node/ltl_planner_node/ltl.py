@@ -255,13 +255,20 @@ def _prefix_operand(token: str, position: int, placeholders: Mapping[str, Formul
                          f"placeholder; placeholders: {known})", token, position)
 
 
-def to_postfix(f: Formula) -> str:
-    """Postfix string; n-ary & and | are written as a left fold of binary operators."""
+def _leaf_text(f: Formula) -> str | None:
+    """How both written forms spell a leaf: a proposition as itself, a constant by its name;
+    None for an operator node."""
     if isinstance(f, str):
         return f
+    return f[0] if len(f) == 1 else None
+
+
+def to_postfix(f: Formula) -> str:
+    """Postfix string; n-ary & and | are written as a left fold of binary operators."""
+    leaf = _leaf_text(f)
+    if leaf is not None:
+        return leaf
     op = f[0]
-    if len(f) == 1:
-        return op
     if op in UNARY:
         return f"{to_postfix(f[1])} {op}"
     parts = [to_postfix(a) for a in f[1:]]
@@ -273,11 +280,10 @@ def to_postfix(f: Formula) -> str:
 
 def to_infix(f: Formula) -> str:
     """Readable infix: '(at_a & F (at_b & F at_c)) & G !at_d'."""
-    if isinstance(f, str):
-        return f
+    leaf = _leaf_text(f)
+    if leaf is not None:
+        return leaf
     op = f[0]
-    if len(f) == 1:
-        return op
     if op in UNARY:
         return f"!{_wrapped(f[1])}" if op == "!" else f"{op} {_wrapped(f[1])}"
     return f" {op} ".join(_wrapped(a) for a in f[1:])
@@ -847,6 +853,8 @@ def _reaches(source, target, successors) -> bool:
 # --------------------------------------------------------------------------- decoding grammar
 
 OPERAND, UNARY_OP, BINARY_OP = "operand", "unary", "binary"
+DEPTH_CHANGE = {OPERAND: 1, UNARY_OP: 0, BINARY_OP: -1}
+"""How a token of each kind changes the operand stack of a postfix prefix (one formula: 1)."""
 
 
 def token_kind(token: str) -> str:
@@ -857,24 +865,6 @@ def token_kind(token: str) -> str:
     if token in CONSTANTS or is_proposition(token):
         return OPERAND
     raise LTLSyntaxError("unknown token", token)
-
-
-def stack_depth(prefix: Sequence[str]) -> int:
-    """How many complete operands a postfix prefix leaves on the stack (1: a whole formula)."""
-    depth = 0
-    for i, tok in enumerate(prefix):
-        depth = push(depth, tok, i)
-    return depth
-
-
-def push(depth: int, token: str, position: int | None = None) -> int:
-    """Stack depth after one more token; raises if the token has too few operands."""
-    kind = token_kind(token)
-    need = {OPERAND: 0, UNARY_OP: 1, BINARY_OP: 2}[kind]
-    if depth < need:
-        raise LTLSyntaxError(f"operator {token} needs {need} operand(s), has {depth}", token,
-                             position)
-    return depth + {OPERAND: 1, UNARY_OP: 0, BINARY_OP: -1}[kind]
 
 
 def allowed_kinds(depth: int, remaining: int) -> frozenset[str]:
@@ -893,22 +883,6 @@ def allowed_kinds(depth: int, remaining: int) -> frozenset[str]:
     if depth >= 2:
         kinds.add(BINARY_OP)
     return frozenset(kinds)
-
-
-def next_tokens(prefix: Sequence[str], budget: int,
-                operands: Iterable[str]) -> tuple[frozenset[str], bool]:
-    """Tokens that may follow a postfix prefix within `budget` tokens in all, and whether the
-    prefix is already one complete formula (so decoding may stop)."""
-    depth = stack_depth(prefix)
-    kinds = allowed_kinds(depth, budget - len(prefix))
-    allowed: set[str] = set()
-    if OPERAND in kinds:
-        allowed.update(operands)
-    if UNARY_OP in kinds:
-        allowed.update(UNARY)
-    if BINARY_OP in kinds:
-        allowed.update(BINARY)
-    return frozenset(allowed), depth == 1
 
 
 @lru_cache(maxsize=1 << 16)
@@ -1147,7 +1121,8 @@ def _trigger(f: Formula) -> tuple[list[Formula], list[Formula]] | None:
 
 
 def _conj_as_written(parts: Sequence[Formula]) -> Formula:
-    """The binary left-nested conjunction of parts, as a parsed postfix has it (one part: itself)."""
+    """The binary left-nested conjunction of parts, as a parsed postfix has it (one part:
+    itself)."""
     f = parts[0]
     for part in parts[1:]:
         f = ("&", f, part)
