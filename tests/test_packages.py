@@ -24,9 +24,9 @@ ROSDEP_KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "networkx": "
                "pyrosm": "python3-pyrosm-pip", "safetensors": "python3-safetensors-pip",
                "threadpoolctl": "python3-threadpoolctl-pip", "pymavlink": "python3-pymavlink-pip",
                "ltlf2dfa": "python3-ltlf2dfa-pip"}
-ROS_PACKAGES = {"rclpy", "rcl_interfaces", "std_msgs", "nav_msgs", "geometry_msgs", "sensor_msgs",
-                "visualization_msgs", "diagnostic_msgs", "std_srvs", "ament_index_python",
-                INTERFACES}
+ROS_PACKAGES = {"rclpy", "rcl_interfaces", "builtin_interfaces", "std_msgs", "nav_msgs",
+                "geometry_msgs", "sensor_msgs", "visualization_msgs", "diagnostic_msgs",
+                "std_srvs", "ament_index_python", INTERFACES}
 
 
 def declared(package: str) -> set[str]:
